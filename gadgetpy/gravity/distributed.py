@@ -111,6 +111,25 @@ def bounds_preset(nnodes, start, count, nxt, leaf, pos, preset, bmin, bmax):
             bmax[k, d] = hi
 
 
+@nb.njit(cache=True)
+def _subtree_next(parent):
+    """next[k] = k + (size of k's subtree) for nodes in depth-first order."""
+    nn = parent.shape[0]
+    size = np.ones(nn, np.int64)
+    for k in range(nn - 1, 0, -1):
+        if parent[k] >= 0:
+            size[parent[k]] += size[k]
+    return np.arange(nn) + size
+
+
+def _ranks_within(counts):
+    """0, 1, ..., c - 1 for each count c, concatenated."""
+    counts = np.asarray(counts, np.int64)
+    total = int(counts.sum())
+    starts = np.cumsum(counts) - counts
+    return np.arange(total, dtype=np.int64) - np.repeat(starts, counts)
+
+
 class DistributedTree:
     """This rank's view of the global gravity tree, and the walks over it."""
 
@@ -190,12 +209,16 @@ class DistributedTree:
         src_rank = np.concatenate([np.full(len(s[0]), r) for r, s in enumerate(shared)])[so]
         src_index = np.concatenate([s[5] for s in shared])[so]
 
-        # assemble the combined tree (nodes in depth-first order) and its particles
-        nodes = {k: [] for k in ("start", "count", "level", "parent", "leaf", "owner", "center",
-                                 "half", "preset", "m", "com", "S", "h", "bmin", "bmax")}
+        # assemble the combined tree (nodes in depth-first order) and its particles, as
+        # chunks of node arrays (one row per top, leaf or remote node; whole subtrees of
+        # this rank's cells) concatenated once
+        keys_of_nodes = ("start", "count", "level", "parent", "leaf", "owner", "center",
+                         "half", "preset", "m", "com", "S", "h", "bmin", "bmax")
+        nodes = {k: [] for k in keys_of_nodes}
         ppos, pmass, psoft = [], [], []
         self_index = np.full(n, -1, np.int64)  # combined particle index of each local particle
         npart = 0
+        nn = 0
         piece_node = {}  # cell -> combined node index of this rank's own cells
         remote_cell = {}  # combined node index -> cell of the other ranks' cells
         stack = []  # (node index, level) of the open top nodes, for parents
@@ -203,9 +226,17 @@ class DistributedTree:
         blank6 = np.zeros(6)
 
         def add_node(**kw):
-            for key in nodes:
+            nonlocal nn
+            for key in keys_of_nodes:
+                nodes[key].append(np.asarray(kw[key])[None])
+            nn += 1
+            return nn - 1
+
+        def add_subtree(**kw):
+            nonlocal nn
+            for key in keys_of_nodes:
                 nodes[key].append(kw[key])
-            return len(nodes["start"]) - 1
+            nn += len(kw["start"])
 
         for kind, lev, a, b in seg:
             while stack and stack[-1][1] >= lev:
@@ -241,26 +272,18 @@ class DistributedTree:
             elif owner[a] == comm.rank:
                 k0 = local_piece[int(cell[a])]
                 k1 = int(lt.next[k0])
-                base = len(nodes["start"])
-                piece_node[int(cell[a])] = base
+                piece_node[int(cell[a])] = nn
                 p0 = int(lt.start[k0])
                 sub = slice(k0, k1)
-                nodes["start"].extend((lt.start[sub] - p0 + npart).tolist())
-                nodes["count"].extend(lt.count[sub].tolist())
-                nodes["level"].extend(lt.level[sub].tolist())
-                par = lt.parent[sub] - k0 + base
+                par = lt.parent[sub] - k0 + nn
                 par[0] = parent
-                nodes["parent"].extend(par.tolist())
-                nodes["leaf"].extend(lt.leaf[sub].tolist())
-                nodes["owner"].extend([-1] * (k1 - k0))
-                nodes["center"].extend(list(lt.center[sub]))
-                nodes["half"].extend(lt.half[sub].tolist())
-                nodes["preset"].extend([False] * (k1 - k0))
-                for key in ("m", "h"):
-                    nodes[key].extend([0.0] * (k1 - k0))
-                for key in ("com", "bmin", "bmax"):
-                    nodes[key].extend([np.zeros(3)] * (k1 - k0))
-                nodes["S"].extend([blank6] * (k1 - k0))
+                w = k1 - k0
+                add_subtree(start=lt.start[sub] - p0 + npart, count=lt.count[sub],
+                            level=lt.level[sub], parent=par, leaf=lt.leaf[sub],
+                            owner=np.full(w, -1, np.int64), center=lt.center[sub],
+                            half=lt.half[sub], preset=np.zeros(w, bool), m=np.zeros(w),
+                            com=np.zeros((w, 3)), S=np.zeros((w, 6)), h=np.zeros(w),
+                            bmin=np.zeros((w, 3)), bmax=np.zeros((w, 3)))
                 cnt = int(lt.count[k0])
                 ppos.append(lpos[p0:p0 + cnt])
                 pmass.append(lmass[p0:p0 + cnt])
@@ -276,41 +299,49 @@ class DistributedTree:
                              bmin=glob["bmin"][a], bmax=glob["bmax"][a])
                 remote_cell[k] = int(cell[a])
 
-        nn = len(nodes["start"])
         self.nnodes = nn
-        self.start = np.array(nodes["start"], np.int64)
-        self.count = np.array(nodes["count"], np.int64)
-        parent = np.array(nodes["parent"], np.int64)
-        size = np.ones(nn, np.int64)
-        for k in range(nn - 1, 0, -1):
-            if parent[k] >= 0:
-                size[parent[k]] += size[k]
-        self.next = np.arange(nn, dtype=np.int64) + size
-        self.leaf = np.array(nodes["leaf"], bool)
-        self.owner = np.array(nodes["owner"], np.int64)
-        self.center = np.array(nodes["center"], float).reshape(nn, 3)
-        self.half = np.array(nodes["half"], float)
-        preset = np.array(nodes["preset"], bool)
+        cat = {k: np.concatenate(v) if v else np.zeros(0) for k, v in nodes.items()}
+        self.start = cat["start"].astype(np.int64)
+        self.count = cat["count"].astype(np.int64)
+        self.next = _subtree_next(cat["parent"].astype(np.int64))
+        self.leaf = cat["leaf"].astype(bool)
+        self.owner = cat["owner"].astype(np.int64)
+        self.center = cat["center"].astype(float).reshape(nn, 3)
+        self.half = cat["half"].astype(float)
+        preset = cat["preset"].astype(bool)
         self.pos = np.ascontiguousarray(np.concatenate(ppos)) if ppos else np.zeros((0, 3))
         self.mass = np.ascontiguousarray(np.concatenate(pmass)) if pmass else np.zeros(0)
         self.soft = np.ascontiguousarray(np.concatenate(psoft)) if psoft else np.zeros(0)
         self.nmass, self.ncom, self.nS, self.nhmax = node_moments_preset(
             nn, self.start, self.count, self.next, self.leaf, self.pos, self.mass, self.soft,
-            preset, np.array(nodes["m"], float), np.array(nodes["com"], float).reshape(nn, 3),
-            np.array(nodes["S"], float).reshape(nn, 6), np.array(nodes["h"], float))
-        self.bmin = np.array(nodes["bmin"], float).reshape(nn, 3)
-        self.bmax = np.array(nodes["bmax"], float).reshape(nn, 3)
+            preset, cat["m"].astype(float), cat["com"].astype(float).reshape(nn, 3),
+            cat["S"].astype(float).reshape(nn, 6), cat["h"].astype(float))
+        self.bmin = cat["bmin"].astype(float).reshape(nn, 3)
+        self.bmax = cat["bmax"].astype(float).reshape(nn, 3)
         bounds_preset(nn, self.start, self.count, self.next, self.leaf, self.pos, preset,
                       self.bmin, self.bmax)
         self.self_index = self_index  # by local particle (input order)
-        self.piece_node = piece_node
+        self.piece_cells = np.array(sorted(piece_node), np.int64)
+        self.piece_nodes = np.array([piece_node[c] for c in self.piece_cells.tolist()], np.int64)
         self.remote_cell = np.zeros(nn, np.int64)
         for k, c in remote_cell.items():
             self.remote_cell[k] = c
         self.n_remote = len(remote_cell)
 
     # ------------------------------------------------------------------ walks
-    def _walk(self, tpos, tsoft, aold, tself, tfirst, tlast, settings, max_exports):
+    def _walk(self, tpos, tsoft, aold, tself, tfirst, tlast, settings, max_exports, order=None):
+        """tree_walk of the targets, taken in ``order`` (tree order: neighbouring targets
+        open the same nodes, which keeps the walk in cache; see TreeGravity), results in
+        the targets' order."""
+        if order is not None:
+            res = self._walk(tpos[order], tsoft[order], aold[order], tself[order],
+                             tfirst[order], tlast[order], settings, max_exports)
+            out = []
+            for a in res:
+                b = np.empty_like(a)
+                b[order] = a
+                out.append(b)
+            return tuple(out)
         m = tpos.shape[0]
         acc = np.zeros((m, 3))
         pot = np.zeros(m)
@@ -344,12 +375,12 @@ class DistributedTree:
         m = len(local_index)
         first = np.zeros(m, np.int64)
         last = np.full(m, self.nnodes, np.int64)
-        acc, pot, ninter, exports, nexport = self._walk(tpos, target_soft, aold, tself, first,
-                                                        last, settings, MAX_EXPORTS)
+        acc, pot, ninter, exports, nexport = self._walk(
+            tpos, target_soft, aold, tself, first, last, settings, MAX_EXPORTS,
+            order=np.argsort(tself, kind="stable"))
         ok = nexport >= 0
         rows = np.repeat(np.flatnonzero(ok), nexport[ok])
-        cols = np.concatenate([np.arange(c) for c in nexport[ok]]) if rows.size else \
-            np.zeros(0, np.int64)
+        cols = _ranks_within(nexport[ok])
         nodes_req = exports[rows, cols]
         over = np.flatnonzero(~ok)
         if over.size:  # more remote cells than the buffer holds: walk those again
@@ -358,7 +389,7 @@ class DistributedTree:
                                             max(self.n_remote, 1))
             acc[over], pot[over], ninter[over] = a2, p2, n2
             r2 = np.repeat(np.arange(over.size), x2)
-            c2 = np.concatenate([np.arange(c) for c in x2])
+            c2 = _ranks_within(x2)
             rows = np.concatenate([rows, over[r2]])
             nodes_req = np.concatenate([nodes_req, e2[r2, c2]])
         # export requests: (target, remote cell) to the cell's owner
@@ -376,11 +407,11 @@ class DistributedTree:
         back_counts = comm.alltoall_counts(counts)
         if got.shape[0]:
             gcells = np.ascontiguousarray(got[:, 5]).view(np.int64)
-            kfirst = np.array([self.piece_node[int(c)] for c in gcells], np.int64)
+            kfirst = self.piece_nodes[np.searchsorted(self.piece_cells, gcells)]
             klast = self.next[kfirst]
             a3, p3, n3, _, _ = self._walk(got[:, :3], got[:, 3], got[:, 4],
                                           np.full(got.shape[0], -1, np.int64), kfirst, klast,
-                                          settings, 1)
+                                          settings, 1, order=np.argsort(kfirst, kind="stable"))
             res = np.concatenate([a3, p3[:, None], n3[:, None].astype(np.float64)], axis=1)
         else:
             res = np.zeros((0, 5))
