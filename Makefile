@@ -7,7 +7,7 @@ PARAMS ?=
 NP     ?= 1
 STAMP  := $(VENV)/.installed
 
-.PHONY: run test test-slow venv clean docs
+.PHONY: run test venv clean docs
 
 venv: $(STAMP)
 
@@ -29,9 +29,6 @@ endif
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
-
-test-slow: $(STAMP)
-	$(BIN)/python -m pytest -q -m slow
 
 docs: $(STAMP)
 	$(BIN)/gadgetpy params --markdown > docs/parameters.md

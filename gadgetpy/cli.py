@@ -21,7 +21,7 @@ import sys
 
 from .errors import UserError
 
-SUBCOMMANDS = ("check", "ics", "params", "fof", "plot")
+SUBCOMMANDS = ("check", "ics", "params", "fof", "plot", "bench")
 DEMO_PARAMS = os.path.join(os.path.dirname(__file__), "scenes", "demo_sedov.yml")
 
 
@@ -168,6 +168,14 @@ def cmd_plot(argv) -> int:
     return plot_command(argv)
 
 
+def cmd_bench(argv) -> int:
+    if argv and argv[0] == "accuracy":
+        from .bench.accuracy import accuracy_command
+
+        return accuracy_command(argv[1:])
+    raise UserError("gadgetpy bench: the only benchmark is `gadgetpy bench accuracy`")
+
+
 def _world_rank() -> int:
     """This process's rank (0 without MPI): an error every rank raised together
     (``collective``) is printed by rank 0 only."""
@@ -181,7 +189,7 @@ def main(argv=None) -> int:
     try:
         if argv and argv[0] in SUBCOMMANDS:
             return {"check": cmd_check, "ics": cmd_ics, "params": cmd_params, "fof": cmd_fof,
-                    "plot": cmd_plot}[argv[0]](argv[1:])
+                    "plot": cmd_plot, "bench": cmd_bench}[argv[0]](argv[1:])
         return cmd_run(_run_parser().parse_args(argv))
     except UserError as e:
         if not getattr(e, "collective", False) or _world_rank() == 0:

@@ -1,0 +1,675 @@
+"""``gadgetpy bench accuracy``: what each accuracy knob buys and what it costs.
+
+    gadgetpy bench accuracy [--quick] [--out DIR] [--sweeps NAME ...] [--repeats N]
+                            [--threads N] [--report PATH] [--report-only]
+
+For fixed scenes and a reference solution, each sweep varies one knob of the parameter
+schema and measures an error and a cost per setting (the median of repeats; machine,
+threads and ranks recorded with every point):
+
+- gravity (force errors against direct or Ewald summation; µs per particle per force
+  evaluation): ErrTolForceAcc, ErrTolTheta, MultipoleOrder, PMGRID, ASMTH, RCUT on an
+  isolated Plummer sphere (GADGET-4's anchor setup), a Hernquist halo, GADGET-4's
+  clustered z = 3 cosmological snapshot and a clumpy periodic box;
+- hydro (L1 errors against the exact Sod and Sedov solutions, the energy error of the
+  strong point explosion; wall time to the same end time): DesNumNgb, SPHKernel,
+  ArtBulkViscConst, SPHFormulation/SPHSymmetrization;
+- integration (energy drift, steps, wall time): ErrTolIntAccuracy, CourantFac,
+  MaxSizeTimestep on the Evrard collapse to t = 3, a Plummer sphere over 10 dynamical
+  times and (CourantFac) the point explosion;
+- resolution (particle number at fixed settings; convergence orders): Sod, Sedov, Evrard.
+
+Every sweep writes ``<out>/<sweep>.csv`` and ``<out>/<sweep>.png`` (error against cost,
+log-log, points labelled with the knob value, the schema default ringed, GADGET-4's
+anchors overlaid where they exist); :func:`write_report` turns the results (or the CSVs,
+``--report-only``) into docs/accuracy_cost.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import os
+import platform
+import shutil
+import sys
+import tempfile
+import time
+
+from ..errors import UserError
+
+GROUPS = ("gravity", "hydro", "integration", "resolution")
+
+# --------------------------------------------------------------------------- sweeps
+#: gravity scenes per mode (constructor keyword arguments; see gadgetpy.bench.gravity)
+GRAVITY_SCENES = {
+    "full": {"plummer": dict(n=20000), "hernquist": dict(n=20000), "cosmo": dict(nsample=2000),
+             "clustered_box": dict(n=32768, pmgrid=32, nsample=2000)},
+    "quick": {"plummer": dict(n=4000), "clustered_box": dict(n=4096, pmgrid=16, nsample=300)},
+}
+#: run-scene overrides per mode (the scene files are parameterfiles/<scene>.yml)
+RUN_SCENES = {
+    "full": {"sod": {}, "sedov": {}, "evrard": {}, "plummer": dict(NumParticles=5000)},
+    "quick": {"sod": dict(GridSize=16), "sedov": dict(GridSize=16), "evrard": dict(GridSize=8),
+              "plummer": dict(NumParticles=1000)},
+}
+
+ISOLATED = ("plummer", "hernquist")
+PERIODIC = ("cosmo", "clustered_box")
+ALL_GRAV = ISOLATED + PERIODIC
+FORMULATIONS = ["entropy/conservative", "entropy/kernel_average", "entropy/h_average",
+                "entropy/geometric", "energy/conservative", "energy/kernel_average",
+                "energy/h_average", "energy/geometric", "energy/asymmetric"]
+
+
+def _sweep(name, group, knob, title, scenes, values, quick_values, default, **extra):
+    return dict(name=name, group=group, knob=knob, title=title, scenes=scenes,
+                values=values, quick_values=quick_values, default=default, **extra)
+
+
+SWEEPS = {s["name"]: s for s in [
+    _sweep("grav_forceacc", "gravity", "ErrTolForceAcc",
+           "relative opening criterion (TypeOfOpeningCriterion 1)", ALL_GRAV,
+           [0.08, 0.04, 0.02, 0.01, 0.005, 0.0025, 0.001, 0.0005], [0.02, 0.005, 0.001], "schema"),
+    _sweep("grav_theta", "gravity", "ErrTolTheta",
+           "geometric opening criterion (TypeOfOpeningCriterion 0)", ALL_GRAV,
+           [1.0, 0.9, 0.8, 0.7, 0.6, 0.5, 0.4, 0.3], [0.8, 0.5], "schema"),
+    _sweep("grav_multipole", "gravity", "MultipoleOrder",
+           "monopole (1) and quadrupole (2) nodes, for each criterion setting", ALL_GRAV,
+           [1, 2], [1, 2], "schema",
+           settings=[("ErrTolForceAcc", v) for v in (0.04, 0.02, 0.01, 0.005, 0.0025, 0.001)]
+           + [("ErrTolTheta", v) for v in (0.9, 0.7, 0.5, 0.4)],
+           quick_settings=[("ErrTolForceAcc", 0.02), ("ErrTolForceAcc", 0.005)]),
+    _sweep("grav_pmgrid", "gravity", "PMGRID", "TreePM mesh size (ErrTolForceAcc 0.005)",
+           PERIODIC, {"cosmo": [32, 64, 128, 256], "clustered_box": [16, 32, 64, 128]},
+           {"clustered_box": [16, 32]}, "scene"),
+    _sweep("grav_asmth", "gravity", "ASMTH", "TreePM split scale r_s in mesh cells", PERIODIC,
+           [0.75, 1.0, 1.25, 1.5, 2.0, 3.0], [1.0, 1.25], "schema"),
+    _sweep("grav_rcut", "gravity", "RCUT", "TreePM short-range cut in r_s", PERIODIC,
+           [2.5, 3.5, 4.5, 5.5, 7.0], [3.5, 4.5], "schema"),
+    _sweep("hydro_desnumngb", "hydro", "DesNumNgb", "neighbour number", ("sod", "sedov"),
+           [32, 48, 64, 96, 128], [32, 64], "schema"),
+    _sweep("hydro_kernel", "hydro", "SPHKernel", "smoothing kernel", ("sod", "sedov"),
+           ["cubic_spline", "wendland_c2", "wendland_c4", "wendland_c2@100", "wendland_c4@200"],
+           ["cubic_spline", "wendland_c2"], "schema"),
+    _sweep("hydro_viscosity", "hydro", "ArtBulkViscConst", "artificial viscosity alpha",
+           ("sod", "sedov"), [0.25, 0.5, 0.75, 1.0, 1.5, 2.0], [0.5, 1.0], "schema"),
+    _sweep("hydro_formulation", "hydro", "SPHFormulation/SPHSymmetrization",
+           "thermal variable and pair symmetrisation", ("sod", "sedov"), FORMULATIONS,
+           ["entropy/conservative", "energy/asymmetric"], "schema"),
+    _sweep("int_errtolintaccuracy", "integration", "ErrTolIntAccuracy",
+           "gravitational timestep criterion", ("evrard", "plummer"),
+           [0.1, 0.05, 0.025, 0.0125, 0.00625], [0.05, 0.025], "schema"),
+    _sweep("int_courantfac", "integration", "CourantFac", "hydro timestep criterion",
+           ("evrard", "sedov"), [0.3, 0.2, 0.15, 0.1, 0.075, 0.05], [0.3, 0.15], "schema"),
+    _sweep("int_maxsizetimestep", "integration", "MaxSizeTimestep", "largest timestep",
+           ("evrard", "plummer"), {"evrard": [0.08, 0.04, 0.02, 0.01, 0.005],
+                                   "plummer": [0.2, 0.1, 0.05, 0.025, 0.0125]},
+           {"evrard": [0.04, 0.02], "plummer": [0.1, 0.05]}, "scene"),
+    _sweep("res_sod", "resolution", "GridSize", "Sod tube resolution", ("sod",),
+           [16, 24, 32, 48, 64], [16, 24], "scene"),
+    _sweep("res_sedov", "resolution", "GridSize", "Sedov blast resolution", ("sedov",),
+           [16, 24, 32, 48], [16, 24], "scene"),
+    _sweep("res_evrard", "resolution", "GridSize", "Evrard collapse resolution", ("evrard",),
+           [10, 14, 20, 24, 32], [8, 10], "scene"),
+]}
+
+#: error columns (the first is the sweep's primary error) and cost column per group
+METRICS = {
+    "gravity": (["p99_err", "median_err", "p90_err", "max_err"], "us_per_particle"),
+    "hydro": (["L1_rho", "L1_P", "L1_v", "energy_err", "shock_radius_err"], "wall_s"),
+    "integration": (["energy_drift_max", "energy_drift_end", "L1_rho"], "wall_s"),
+    "resolution": (["L1_rho", "L1_P", "L1_v", "energy_drift_max", "history_L1",
+                    "shock_radius_err"], "wall_s"),
+}
+#: the error each scene of a sweep is judged by (Pareto fronts, monotonicity, plots)
+PRIMARY = {"gravity": {s: "p99_err" for s in ALL_GRAV},
+           "hydro": {"sod": "L1_rho", "sedov": "L1_rho"},
+           "integration": {"evrard": "energy_drift_max", "plummer": "energy_drift_max",
+                           "sedov": "energy_drift_end"},
+           "resolution": {"sod": "L1_rho", "sedov": "L1_rho", "evrard": "history_L1"}}
+COMMON = ["sweep", "group", "scene", "knob", "value", "setting", "is_default"]
+COST = {"gravity": ["us_per_particle", "us_min", "us_walk", "us_pm", "us_build", "interactions",
+                    "ns_per_interaction"],
+        "hydro": ["wall_s", "wall_min_s", "steps", "us_per_particle_step"],
+        "integration": ["wall_s", "wall_min_s", "steps", "us_per_particle_step"],
+        "resolution": ["wall_s", "wall_min_s", "steps", "us_per_particle_step"]}
+TAIL = ["n_particles", "repeats", "threads", "ranks", "machine", "mode", "load1",
+        "other_cores", "waited_s", "redone", "code", "started", "sweep_wall_s"]
+
+
+def columns(group: str) -> list[str]:
+    extra = {"gravity": ["n_targets_checked"], "resolution": ["grid_size"]}.get(group, [])
+    return COMMON + METRICS[group][0] + COST[group] + extra + TAIL
+
+
+def sweep_values(sweep: dict, scene: str, quick: bool):
+    v = sweep["quick_values"] if quick else sweep["values"]
+    if isinstance(v, dict):
+        return v.get(scene, [])
+    return v
+
+
+def schema_default(knob: str):
+    """The default of ``knob`` in the parameter schema (gadgetpy/config/schema.py)."""
+    from ..config.schema import CORE_BY_NAME
+
+    if "/" in knob:
+        return "/".join(str(CORE_BY_NAME[k].default) for k in knob.split("/"))
+    return CORE_BY_NAME[knob].default
+
+
+def default_value(sweep: dict, scene_params: dict):
+    """The schema default of the sweep's knob, or the scene's value where the schema has
+    none that applies (PMGRID of a periodic scene, MaxSizeTimestep, GridSize)."""
+    if sweep["default"] == "schema":
+        return schema_default(sweep["knob"])
+    return scene_params.get(sweep["knob"])
+
+
+# --------------------------------------------------------------------------- machine
+def machine_string() -> str:
+    model = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    model = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    return f"{model}, {os.cpu_count()} cores, {platform.system()} {platform.machine()}"
+
+
+def code_version() -> str:
+    """gadgetpy's version and, in a git checkout, its commit (+ "-dirty" if modified)."""
+    import subprocess
+
+    from .. import __version__
+
+    if os.environ.get("GADGETPY_CODE_VERSION"):
+        return os.environ["GADGETPY_CODE_VERSION"]
+    here = os.path.dirname(os.path.abspath(__file__))
+    try:
+        commit = subprocess.run(["git", "-C", here, "rev-parse", "--short", "HEAD"],
+                                capture_output=True, text=True, timeout=10).stdout.strip()
+        dirty = subprocess.run(["git", "-C", here, "status", "--porcelain", "--", "."],
+                               capture_output=True, text=True, timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        commit = ""
+    if not commit:
+        return __version__
+    return f"{__version__} ({commit}{'-dirty' if dirty else ''})"
+
+
+def mpi_ranks() -> int:
+    for key in ("OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "PMIX_SIZE", "MPI_LOCALNRANKS"):
+        if os.environ.get(key, "").isdigit():
+            return int(os.environ[key])
+    return 1
+
+
+# --------------------------------------------------------------------------- runner
+class _Runner:
+    def __init__(self, quick, repeats, threads, workdir, log, shared_cores=0.0):
+        self.quick = quick
+        self.mode = "quick" if quick else "full"
+        self.repeats = repeats or (1 if quick else 3)
+        # a force evaluation takes well under a second: five rounds cost little
+        self.grav_repeats = repeats or (1 if quick else 5)
+        self.threads = threads
+        self.workdir = workdir
+        self.log = log
+        self.machine = machine_string()
+        self.ranks = mpi_ranks()
+        self.grav_scenes = {}
+        self.cache = {}
+        self.notes = []
+        self.budget = 20.0 if quick else 60.0
+        from .quiet import Guard
+
+        # --quick (the test) does not wait for a quiet machine; the full run does
+        self.guard = Guard(enabled=not quick, log=log, allowance=shared_cores)
+
+    # -- gravity
+    def grav_scene(self, name):
+        from . import gravity as g
+
+        if name not in self.grav_scenes:
+            kw = GRAVITY_SCENES[self.mode].get(name)
+            scene = None
+            if kw is not None:
+                scene = {"plummer": g.plummer_scene, "hernquist": g.hernquist_scene,
+                         "cosmo": g.cosmo_scene, "clustered_box": g.clustered_box_scene}[name](**kw)
+                if scene is None:
+                    self.notes.append(f"scene cosmo skipped: {g.COSMO_SNAPSHOT} not found in "
+                                      f"{os.path.normpath(g.REFERENCE_DIR)}")
+                    self.log(self.notes[-1])
+                else:
+                    t0 = time.perf_counter()
+                    g.compute_reference(scene)
+                    self.log(f"  reference forces of {name} ({len(scene.ref)} targets): "
+                             f"{time.perf_counter() - t0:.1f} s")
+            self.grav_scenes[name] = scene
+        return self.grav_scenes[name]
+
+    def gravity_point(self, scene, settings):
+        """The (cached) prepared point of a setting: errors known, not yet timed."""
+        from . import gravity as g
+
+        kw = gravity_settings(settings, scene.pmgrid)
+        # the same resolved setting reached from different sweeps is measured once
+        key = ("gravity", scene.name, kw["criterion"],
+               kw["alpha"] if kw["criterion"] == 1 else kw["theta"], kw["theta_max"],
+               kw["quadrupole"], kw["pmgrid"], kw["asmth"], kw["rcut"])
+        if key not in self.cache:
+            load = os.getloadavg()[0]
+            pt = g.GravityPoint(scene, threads=self.threads, **kw)
+            pt.load1 = load
+            pt.done = False
+            self.cache[key] = pt
+            e = pt.errors
+            self.log(f"    {scene.name} {settings}: p99 {e['p99_err']:.2e} median "
+                     f"{e['median_err']:.2e}, {e['interactions']:.0f} interactions")
+        return self.cache[key]
+
+    # -- runs
+    def run_point(self, scene, overrides):
+        """The (cached) run point of a setting: run once (errors known)."""
+        from . import runs
+
+        over = {**RUN_SCENES[self.mode][scene], **overrides}
+        # a knob set to the scene's own value is the scene's run: measure it once
+        base = self._base_params(scene)
+        over = {k: v for k, v in over.items()
+                if k in RUN_SCENES[self.mode][scene] or not _same(v, base.get(k))}
+        key = ("run", scene, tuple(sorted(over.items())))
+        if key not in self.cache:
+            pt = runs.RunPoint(scene, over, self.workdir, keep_history=True, guard=self.guard)
+            pt.done = False
+            self.cache[key] = pt
+            self.log(f"    {scene} {over}: {pt.walls[0]:.1f} s, {pt.errors['steps']} steps")
+        return self.cache[key]
+
+    def finish(self, points, group):
+        """Timed rounds over the points that are new in this sweep, interleaved."""
+        from . import gravity as g
+        from . import runs
+
+        new = [p for p in dict.fromkeys(points) if not p.done]
+        if group == "gravity":
+            g.time_points(new, self.grav_repeats, self.guard)
+        else:
+            runs.time_run_points(new, self.repeats, self.budget, self.guard)
+        for p in new:
+            p.done = True
+            p.final = p.result()
+            if group == "gravity":
+                p.final["load1"] = p.load1
+
+    def _base_params(self, scene):
+        from ..run import parameters
+        from . import runs
+
+        if ("base", scene) not in self.cache:
+            self.cache[("base", scene)] = parameters(runs.scene_path(scene),
+                                                     **RUN_SCENES[self.mode][scene])
+        return self.cache[("base", scene)]
+
+    def scene_params(self, scene):
+        from ..run import parameters
+        from . import runs
+
+        if scene in ALL_GRAV:
+            s = self.grav_scene(scene)
+            return {"PMGRID": s.pmgrid} if s is not None else {}
+        prm = parameters(runs.scene_path(scene), **RUN_SCENES[self.mode][scene])
+        return {k: prm.get(k) for k in ("MaxSizeTimestep", "GridSize")}
+
+    # -- one sweep
+    def sweep(self, sweep):
+        group = sweep["group"]
+        rows = []
+        for scene in sweep["scenes"]:
+            values = sweep_values(sweep, scene, self.quick)
+            if not values:
+                continue
+            if group == "gravity":
+                gs = self.grav_scene(scene)
+                if gs is None:
+                    continue
+            sp = self.scene_params(scene)
+            dflt = default_value(sweep, sp)
+            settings_list = [None]
+            if "settings" in sweep:
+                settings_list = sweep["quick_settings" if self.quick else "settings"]
+            for setting in settings_list:
+                for value in values:
+                    row = dict(sweep=sweep["name"], group=group, scene=scene,
+                               knob=sweep["knob"], value=value, setting="")
+                    is_default = _same(value, dflt)
+                    if setting is not None:  # the default point: the default criterion too
+                        row["setting"] = f"{setting[0]}={setting[1]:g}"
+                        is_default = is_default and setting[0] == (
+                            "ErrTolForceAcc" if schema_default("TypeOfOpeningCriterion") == 1
+                            else "ErrTolTheta") and _same(setting[1], schema_default(setting[0]))
+                    row["is_default"] = int(bool(is_default))
+                    if group == "gravity":
+                        settings = {sweep["knob"]: value}
+                        if setting is not None:
+                            settings[setting[0]] = setting[1]
+                        pt = self.gravity_point(gs, settings)
+                    else:
+                        pt = self.run_point(scene, _overrides(sweep["knob"], value))
+                    if group == "resolution":
+                        row["grid_size"] = value
+                    rows.append((row, pt))
+        self.finish([pt for _, pt in rows], group)
+        out = []
+        for row, pt in rows:
+            row.update(pt.final)
+            out.append(row)
+        rows = out
+        if sweep["name"] == "res_evrard":
+            _self_convergence([r for r in rows if r["scene"] == "evrard"])
+        for row in rows:
+            row.update(threads=self.threads, ranks=self.ranks, machine=self.machine,
+                       mode=self.mode)
+        return rows
+
+
+def gravity_settings(settings: dict, pmgrid=None) -> dict:
+    """Keyword arguments of :func:`gadgetpy.bench.gravity.evaluate` for knob settings
+    (every other knob at its schema default)."""
+    d = schema_default
+    kw = dict(criterion=d("TypeOfOpeningCriterion"), alpha=d("ErrTolForceAcc"),
+              theta=d("ErrTolTheta"), theta_max=d("ErrTolThetaMax"),
+              quadrupole=d("MultipoleOrder") >= 2, asmth=d("ASMTH"), rcut=d("RCUT"),
+              pmgrid=pmgrid or None)
+    for k, v in settings.items():
+        if k == "ErrTolForceAcc":
+            kw.update(criterion=1, alpha=float(v))
+        elif k == "ErrTolTheta":
+            kw.update(criterion=0, theta=float(v))
+        elif k == "MultipoleOrder":
+            kw["quadrupole"] = int(v) >= 2
+        elif k == "PMGRID":
+            kw["pmgrid"] = int(v)
+        elif k == "ASMTH":
+            kw["asmth"] = float(v)
+        elif k == "RCUT":
+            kw["rcut"] = float(v)
+    return kw
+
+
+def _same(a, b):
+    if isinstance(a, str) or isinstance(b, str):
+        return str(a) == str(b)
+    try:
+        return b is not None and math.isclose(float(a), float(b), rel_tol=1e-9)
+    except (TypeError, ValueError):
+        return False
+
+
+def _overrides(knob, value):
+    if knob == "SPHKernel":
+        name, _, ngb = str(value).partition("@")
+        out = {"SPHKernel": name}
+        if ngb:
+            out["DesNumNgb"] = float(ngb)
+        return out
+    if knob == "SPHFormulation/SPHSymmetrization":
+        f, s = str(value).split("/")
+        return {"SPHFormulation": f, "SPHSymmetrization": s}
+    return {knob: value}
+
+
+def _self_convergence(rows):
+    """history_L1 of each Evrard run against the finest one (self-convergence)."""
+    from .runs import history_difference
+
+    if len(rows) < 2:
+        return
+    finest = max(rows, key=lambda r: r["n_particles"])
+    for r in rows:
+        r["history_L1"] = (history_difference(r["_history"], finest["_history"])
+                           if r is not finest else float("nan"))
+
+
+# --------------------------------------------------------------------------- CSV
+def write_csv(path, rows, group):
+    cols = columns(group)
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=cols, extrasaction="ignore")
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: _fmt(r.get(k, "")) for k in cols})
+
+
+def _fmt(v):
+    if isinstance(v, float):
+        return "" if math.isnan(v) else f"{v:.6g}"
+    return v
+
+
+def read_csv(path):
+    rows = []
+    with open(path, newline="") as f:
+        for r in csv.DictReader(f):
+            rows.append({k: _parse(k, v) for k, v in r.items()})
+    return rows
+
+
+_TEXT = {"sweep", "group", "scene", "knob", "setting", "machine", "mode", "code", "started"}
+
+
+def _parse(key, v):
+    if key in _TEXT:
+        return v
+    if v == "":
+        return float("nan")
+    try:
+        f = float(v)
+    except ValueError:
+        return v
+    return int(f) if key in ("is_default", "steps", "n_particles", "repeats", "threads",
+                             "ranks", "grid_size", "n_targets_checked") else f
+
+
+def load_results(out_dir, sweeps=None) -> dict:
+    """Results as :func:`run_accuracy` returns them, from the CSVs in ``out_dir``."""
+    result = {"out_dir": out_dir, "sweeps": {}, "notes": [], "meta": {}}
+    for name, sweep in SWEEPS.items():
+        if sweeps and name not in sweeps:
+            continue
+        path = os.path.join(out_dir, f"{name}.csv")
+        if os.path.exists(path):
+            rows = read_csv(path)
+            result["sweeps"][name] = _sweep_result(sweep, rows, out_dir)
+    if not result["sweeps"]:
+        raise UserError(f"bench accuracy: no sweep CSVs in {out_dir}")
+    first = next(iter(result["sweeps"].values()))["rows"]
+    if first:
+        result["meta"] = {k: first[0].get(k) for k in ("machine", "threads", "ranks", "mode",
+                                                        "code", "started")}
+        walls = [s["rows"][0].get("sweep_wall_s") for s in result["sweeps"].values() if s["rows"]]
+        if walls and all(isinstance(w, float) and math.isfinite(w) for w in walls):
+            result["meta"]["wall_s"] = float(sum(walls))
+    return result
+
+
+def _sweep_result(sweep, rows, out_dir):
+    return dict(name=sweep["name"], group=sweep["group"], knob=sweep["knob"],
+                title=sweep["title"], rows=rows,
+                csv=os.path.join(out_dir, f"{sweep['name']}.csv"),
+                png=os.path.join(out_dir, f"{sweep['name']}.png"))
+
+
+# --------------------------------------------------------------------------- API
+def run_accuracy(out_dir, *, quick=False, sweeps=None, repeats=None, threads=None,
+                 log=None, plots=True, shared_cores=0.0) -> dict:
+    """Run the sweeps (all, or the names in ``sweeps``) and write ``<out_dir>/<sweep>.csv``
+    and ``.png``; return ``{"sweeps": {name: {"rows": [...], "csv", "png", ...}},
+    "meta": {...}, "notes": [...]}``.
+
+    ``repeats``: timed repeats per point (default: 5 for a gravity evaluation, 3 for a run,
+    1 with ``quick``; runs are repeated only while a point's runs stay within 60 s);
+    ``threads``: numba threads (default 1, the like-for-like setting for GADGET-4's
+    one-rank anchors); ``shared_cores``: cores other processes may use while a point is
+    timed (default 0: wait for a quiet machine; their load is recorded either way).
+    """
+    import numba
+
+    names = list(SWEEPS) if not sweeps else list(sweeps)
+    unknown = [n for n in names if n not in SWEEPS]
+    if unknown:
+        raise UserError(f"bench accuracy: unknown sweep {', '.join(unknown)} (known: "
+                        f"{', '.join(SWEEPS)})")
+    if repeats is not None:
+        repeats = int(repeats)
+        if repeats < 1:
+            raise UserError("bench accuracy: --repeats must be at least 1")
+    threads = 1 if threads is None else int(threads)
+    if not 1 <= threads <= numba.config.NUMBA_NUM_THREADS:
+        raise UserError(f"bench accuracy: --threads must be between 1 and "
+                        f"{numba.config.NUMBA_NUM_THREADS} (NUMBA_NUM_THREADS)")
+    log = log or (lambda s: None)
+    try:
+        os.makedirs(out_dir, exist_ok=True)
+    except OSError as e:
+        raise UserError(f"bench accuracy: cannot create {out_dir}: {e.strerror}") from None
+    previous = numba.get_num_threads()
+    numba.set_num_threads(threads)
+    workdir = tempfile.mkdtemp(prefix="gadgetpy_accuracy_")
+    t_start = time.perf_counter()
+    result = {"out_dir": out_dir, "sweeps": {}, "notes": [],
+              "meta": dict(machine=machine_string(), threads=threads, ranks=mpi_ranks(),
+                           mode="quick" if quick else "full", repeats=repeats,
+                           started=time.strftime("%Y-%m-%d %H:%M:%S"),
+                           python=platform.python_version(), numba=numba.__version__,
+                           code=code_version())}
+    if not 0.0 <= float(shared_cores) < (os.cpu_count() or 1):
+        raise UserError(f"bench accuracy: --shared-cores must be between 0 and "
+                        f"{(os.cpu_count() or 1) - 1}")
+    result["meta"]["shared_cores"] = float(shared_cores)
+    runner = _Runner(quick, repeats, threads, workdir, log, float(shared_cores))
+    try:
+        for name in names:
+            sweep = SWEEPS[name]
+            t0 = time.perf_counter()
+            log(f"{name}: {sweep['knob']} ({sweep['title']})")
+            rows = runner.sweep(sweep)
+            res = _sweep_result(sweep, rows, out_dir)
+            res["wall_s"] = time.perf_counter() - t0
+            for row in rows:
+                row.update(code=result["meta"]["code"], started=result["meta"]["started"],
+                           sweep_wall_s=res["wall_s"])
+            write_csv(res["csv"], rows, sweep["group"])
+            if plots:
+                from .plots import plot_sweep
+
+                plot_sweep(res, res["png"])
+            result["sweeps"][name] = res
+            log(f"  -> {res['csv']} ({len(rows)} points, {res['wall_s']:.0f} s)")
+    finally:
+        numba.set_num_threads(previous)
+        shutil.rmtree(workdir, ignore_errors=True)
+    result["notes"] = runner.notes
+    result["meta"]["wall_s"] = time.perf_counter() - t_start
+    return result
+
+
+def write_report(results, path) -> str:
+    """docs/accuracy_cost.md from ``results`` (see :mod:`gadgetpy.bench.report`)."""
+    from .report import write_report as _write
+
+    return _write(results, path)
+
+
+# --------------------------------------------------------------------------- CLI
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        raise UserError(f"{self.prog}: {message}")
+
+
+def accuracy_command(argv) -> int:
+    p = _Parser(prog="gadgetpy bench accuracy",
+                description="Sweep gadgetpy's accuracy knobs one at a time on fixed scenes "
+                "against reference solutions; write a CSV and a PNG (error against cost) per "
+                "sweep and the report accuracy_cost.md.")
+    p.add_argument("--quick", action="store_true",
+                   help="small scenes, one repeat, fewer knob values (a few minutes)")
+    p.add_argument("--out", default=None, metavar="DIR",
+                   help="where the CSVs and PNGs go (default docs/accuracy)")
+    p.add_argument("--sweeps", nargs="+", metavar="NAME", default=None,
+                   help="run only these sweeps (" + ", ".join(SWEEPS) + "), or groups ("
+                   + ", ".join(GROUPS) + ")")
+    p.add_argument("--repeats", type=int, default=None,
+                   help="timed repeats per point (default 5 per gravity point, 3 per run, "
+                   "--quick 1)")
+    p.add_argument("--threads", type=int, default=None,
+                   help="numba threads (default 1: like GADGET-4's one-rank anchors)")
+    p.add_argument("--shared-cores", type=float, default=0.0, metavar="C",
+                   help="cores other processes may use while a point is timed, e.g. 1 to "
+                   "run two sweeps at once on two cores (default 0: wait for a quiet "
+                   "machine); the other processes' load is recorded with every point")
+    p.add_argument("--report", default=None, metavar="PATH",
+                   help="the report (default docs/accuracy_cost.md with the default --out, "
+                   "else DIR/accuracy_cost.md)")
+    p.add_argument("--report-only", action="store_true",
+                   help="do not run: redraw the plots and rewrite the report from the CSVs "
+                   "in --out")
+    args = p.parse_args(argv)
+    out = args.out or os.path.join("docs", "accuracy")
+    report = args.report or (os.path.join("docs", "accuracy_cost.md") if args.out is None
+                             else os.path.join(out, "accuracy_cost.md"))
+    sweeps = None
+    if args.sweeps:
+        sweeps = []
+        for s in args.sweeps:
+            if s in GROUPS:
+                sweeps += [n for n, sw in SWEEPS.items() if sw["group"] == s]
+            elif s in SWEEPS:
+                sweeps.append(s)
+            else:
+                raise UserError(f"bench accuracy: unknown sweep {s!r} (known: "
+                                f"{', '.join(SWEEPS)}; groups: {', '.join(GROUPS)})")
+
+    def log(s):
+        print(s, flush=True)
+
+    if args.report_only:
+        results = load_results(out)
+        from .plots import plot_sweep
+
+        for res in results["sweeps"].values():
+            if not sweeps or res["name"] in sweeps:
+                plot_sweep(res, res["png"])
+    else:
+        results = run_accuracy(out, quick=args.quick, sweeps=sweeps, repeats=args.repeats,
+                               threads=args.threads, log=log,
+                               shared_cores=args.shared_cores)
+        if sweeps:  # keep the other sweeps of an earlier run in the report
+            try:
+                earlier = load_results(out)
+                for name, res in earlier["sweeps"].items():
+                    results["sweeps"].setdefault(name, res)
+                results["sweeps"] = {n: results["sweeps"][n] for n in SWEEPS
+                                     if n in results["sweeps"]}
+            except UserError:
+                pass
+        log(f"bench accuracy: {len(results['sweeps'])} sweeps in "
+            f"{results['meta'].get('wall_s', 0):.0f} s")
+    try:
+        write_report(results, report)
+    except OSError as e:
+        from ..errors import OutputError
+
+        raise OutputError(f"bench accuracy: cannot write {report}: {e.strerror}") from None
+    print(f"gadgetpy: wrote {report} and the CSVs/PNGs in {out}/", flush=True)
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(accuracy_command(sys.argv[1:]))

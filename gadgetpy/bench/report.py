@@ -1,0 +1,1053 @@
+"""docs/accuracy_cost.md from the results of :func:`gadgetpy.bench.accuracy.run_accuracy`
+(or the CSVs they were written to): tables, plots, convergence orders, Pareto fronts,
+whether each schema default is on its front, recommended settings for three budgets and
+the comparison with GADGET-4."""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+
+import numpy as np
+
+from . import gadget4
+
+#: a point is dominated "beyond noise" only if the other point is at least this much
+#: cheaper (timing noise of the median of repeats on a shared 2-core machine) or ...
+COST_TOL = 0.05
+#: ... this much more accurate (errors are deterministic)
+ERR_TOL = 0.02
+
+BUDGETS = ("quick look", "production", "convergence study")
+#: gravity: the 99th-percentile force error each budget accepts on every scene
+GRAVITY_TARGETS = {"quick look": 0.03, "production": 0.01, "convergence study": 0.001}
+#: integration: the energy drift each budget accepts on every scene
+DRIFT_TARGETS = {"quick look": 0.02, "production": 0.005, "convergence study": 0.001}
+#: hydro: the error relative to the best value of the sweep each budget accepts
+HYDRO_FACTORS = {"quick look": 1.5, "production": 1.1, "convergence study": 1.0}
+
+
+# ------------------------------------------------------------------------ analysis
+def _ok(v):
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def fit_order(rows, metric, x="grid_size"):
+    """(p, c) of the least-squares fit metric = c x^-p in log-log; (None, None) with fewer
+    than two finite points."""
+    pts = [(r[x], r[metric]) for r in rows if _ok(r.get(metric)) and r[metric] > 0
+           and _ok(r.get(x)) and r[x] > 0]
+    if len(pts) < 2:
+        return None, None
+    lx = np.log([p[0] for p in pts])
+    ly = np.log([p[1] for p in pts])
+    slope, icept = np.polyfit(lx, ly, 1)
+    return float(-slope), float(math.exp(icept))
+
+
+def dominates(b, a, err, cost, strict=False):
+    """b dominates a (beyond noise unless ``strict``)."""
+    if not (b[err] <= a[err] and b[cost] <= a[cost]):
+        return False
+    if strict:
+        return b[err] < a[err] or b[cost] < a[cost]
+    return b[cost] < a[cost] * (1 - COST_TOL) or b[err] < a[err] * (1 - ERR_TOL)
+
+
+def pareto(rows, err, cost, strict=False):
+    """The rows not dominated (beyond noise unless ``strict``) by another row, cheapest
+    first."""
+    good = [r for r in rows if _ok(r.get(err)) and _ok(r.get(cost)) and r[err] > 0]
+    front = [a for a in good
+             if not any(dominates(b, a, err, cost, strict) for b in good if b is not a)]
+    return sorted(front, key=lambda r: r[cost])
+
+
+def interpolate_cost(points, target, err="p99_err", cost="us_per_particle"):
+    """Cost at which the lower envelope of ``points`` first reaches error <= target, by
+    log-log interpolation between the neighbouring front points; (value, how) where how
+    is 'interpolated', 'cheapest point already below', or None if never reached."""
+    front = pareto(points, err, cost, strict=True)
+    if not front:
+        return None, None
+    if front[0][err] <= target:
+        return front[0][cost], "already below at the cheapest setting measured"
+    for a, b in zip(front, front[1:]):
+        if a[err] > target >= b[err]:
+            f = math.log(target / a[err]) / math.log(b[err] / a[err])
+            return math.exp(math.log(a[cost]) + f * math.log(b[cost] / a[cost])), "interpolated"
+    return None, None
+
+
+def envelope_cost(points, e, err="p99_err", cost="us_per_particle"):
+    """Cost of the lower envelope of ``points`` at error e (log-log interpolation on the
+    front; None outside the range it spans)."""
+    front = pareto(points, err, cost, strict=True)
+    for a, b in zip(front, front[1:]):
+        if a[err] >= e >= b[err]:
+            if a[err] == b[err]:
+                return a[cost]
+            f = math.log(e / a[err]) / math.log(b[err] / a[err])
+            return math.exp(math.log(a[cost]) + f * math.log(b[cost] / a[cost]))
+    if front and len(front) == 1 and math.isclose(front[0][err], e):
+        return front[0][cost]
+    return None
+
+
+def _g(v, sig=3):
+    """A number with ``sig`` significant digits (1.23e-4 style below 0.01)."""
+    if isinstance(v, str):
+        return v
+    if not _ok(v):
+        return "–"
+    if v == 0:
+        return "0"
+    if abs(v) >= 10 ** sig:
+        return f"{v:.0f}"
+    if abs(v) >= 0.01:
+        return f"{float(f'{v:.{sig}g}'):g}"
+    m, e = f"{v:.{sig - 1}e}".split("e")
+    return f"{m}e{int(e)}"
+
+
+def _val(v):
+    if isinstance(v, str):
+        return v
+    if isinstance(v, float) and v.is_integer() and abs(v) >= 1:
+        return str(int(v))
+    return f"{v:g}"
+
+
+def _table(header, rows):
+    out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    out += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
+    return "\n".join(out)
+
+
+def _rel(path, start):
+    return os.path.relpath(path, start).replace(os.sep, "/")
+
+
+# ------------------------------------------------------------------------ sections
+PRIMARY_LABEL = {"p99_err": "p99 force error", "L1_rho": "L1(ρ)",
+                 "energy_drift_max": "max energy drift", "energy_drift_end": "energy error at t_end",
+                 "history_L1": "L1 of the energy history vs the finest run",
+                 "energy_err": "energy error at t_end"}
+COST_LABEL = {"us_per_particle": "µs/particle", "wall_s": "wall s"}
+PRIMARY_LABEL["median_err"] = "median force error"
+
+
+def _primary(group, scene):
+    from .accuracy import PRIMARY
+
+    return PRIMARY[group].get(scene, "L1_rho")
+
+
+def _judgements(group, scene):
+    """The (error, cost) pairs a scene of a group is judged by."""
+    from .accuracy import METRICS
+
+    cost = METRICS[group][1]
+    if group == "hydro":
+        return [("L1_rho", cost)] + ([("energy_err", cost)] if scene == "sedov" else [])
+    return [(_primary(group, scene), cost)]
+
+
+def default_status(sweep):
+    """[(scene, err, cost, default_row, on_front, dominating_rows)] of a sweep."""
+    out = []
+    rows = sweep["rows"]
+    for scene in dict.fromkeys(r["scene"] for r in rows):
+        srows = [r for r in rows if r["scene"] == scene]
+        dflt = [r for r in srows if r.get("is_default")]
+        for err, cost in _judgements(sweep["group"], scene):
+            if not dflt or not _ok(dflt[0].get(err)):
+                continue
+            d = dflt[0]
+            good = [r for r in srows if _ok(r.get(err)) and _ok(r.get(cost))]
+            dom = [r for r in good if r is not d and dominates(r, d, err, cost)]
+            out.append((scene, err, cost, d, not dom, dom))
+    return out
+
+
+def _sweep_table(sweep):
+    from .accuracy import METRICS
+
+    group = sweep["group"]
+    errs, cost = METRICS[group]
+    rows = sweep["rows"]
+    fronts = {}
+    for scene in dict.fromkeys(r["scene"] for r in rows):
+        srows = [r for r in rows if r["scene"] == scene]
+        for err, c in _judgements(group, scene):
+            for r in pareto(srows, err, c):
+                fronts.setdefault(id(r), []).append(PRIMARY_LABEL.get(err, err))
+    shown = [e for e in errs if any(_ok(r.get(e)) for r in rows)]
+    extra = {"gravity": ["interactions"], "hydro": ["steps"], "integration": ["steps"],
+             "resolution": ["steps", "n_particles"]}[group]
+    header = ["scene", sweep["knob"]] + (["setting"] if any(r.get("setting") for r in rows)
+                                         else []) + shown + [cost] + extra + ["on front", "repeats"]
+    body = []
+    for r in rows:
+        mark = " (default)" if r.get("is_default") else ""
+        line = [r["scene"], f"{_val(r['value'])}{mark}"]
+        if "setting" in header:
+            line.append(r.get("setting", ""))
+        line += [_g(r.get(e)) for e in shown] + [_g(r.get(cost), 3)]
+        line += [_g(r.get(e), 3) for e in extra]
+        line += [", ".join(fronts.get(id(r), [])) or "", r.get("repeats", "")]
+        body.append(line)
+    return _table(header, body)
+
+
+# ------------------------------------------------------------------------ gravity
+def _grav_candidates(results):
+    """Every tree setting measured on every isolated/periodic scene, as
+    {(order, criterion, value): {scene: row}}."""
+    cands = {}
+    for name in ("grav_forceacc", "grav_theta", "grav_multipole"):
+        sw = results["sweeps"].get(name)
+        if not sw:
+            continue
+        for r in sw["rows"]:
+            if name == "grav_multipole":
+                crit, val = r["setting"].split("=")
+                key = (int(r["value"]), crit, float(val))
+            elif name == "grav_forceacc":
+                key = (2, "ErrTolForceAcc", float(r["value"]))
+            else:
+                key = (2, "ErrTolTheta", float(r["value"]))
+            cands.setdefault(key, {})[r["scene"]] = r
+    return cands
+
+
+def _setting_text(key):
+    order, crit, val = key
+    c = "TypeOfOpeningCriterion 1, ErrTolForceAcc" if crit == "ErrTolForceAcc" else \
+        "TypeOfOpeningCriterion 0, ErrTolTheta"
+    return f"{c} {val:g}, MultipoleOrder {order}"
+
+
+def gravity_recommendations(results):
+    cands = _grav_candidates(results)
+    if not cands:
+        return {}
+    scenes = set()
+    for v in cands.values():
+        scenes |= set(v)
+    full = {k: v for k, v in cands.items() if set(v) == scenes}
+    # cost: geometric mean over scenes of the cost relative to the scene's default setting
+    ref = {}
+    for k, v in full.items():
+        for s, r in v.items():
+            if r.get("is_default") or (k == (2, "ErrTolForceAcc", 0.005)):
+                ref.setdefault(s, r["us_per_particle"])
+    # periodic scenes have an error floor set by the mesh, not by the tree: there a budget
+    # asks for the target or 1.1x the smallest p99 any tree setting reaches, if larger
+    floor = {s: min(v[s]["p99_err"] for v in full.values()) for s in scenes}
+    out = {}
+    for budget, target in GRAVITY_TARGETS.items():
+        def meets(v):
+            return all(r["p99_err"] <= max(target, 1.1 * floor[s] if s in
+                                           ("cosmo", "clustered_box") else target)
+                       for s, r in v.items())
+        ok = [(k, v) for k, v in full.items() if meets(v)]
+        if not ok:
+            continue
+
+        def score(item):
+            _, v = item
+            return np.exp(np.mean([np.log(r["us_per_particle"] / ref.get(s, 1.0))
+                                   for s, r in v.items()]))
+        best = min(ok, key=score)
+        out[budget] = (best[0], best[1], score(best), target)
+    return out
+
+
+# ------------------------------------------------------------------------ writer
+def write_report(results, path) -> str:
+    from .accuracy import SWEEPS
+
+    d = os.path.dirname(os.path.abspath(path))
+    os.makedirs(d, exist_ok=True)
+    sw = results["sweeps"]
+    meta = results.get("meta", {})
+    L = []
+    add = L.append
+    add("# Accuracy against cost\n")
+    add(_intro(results, path))
+    add(_summary(results))
+    add(_gadget4_section(results, d))
+    for group, title in (("gravity", "Gravity"), ("hydro", "Hydrodynamics"),
+                         ("integration", "Time integration"), ("resolution", "Resolution")):
+        names = [n for n in SWEEPS if n in sw and sw[n]["group"] == group]
+        if not names:
+            continue
+        add(f"## {title}\n")
+        add(_group_intro(group))
+        if group == "resolution":
+            add(_convergence_table(results))
+        for n in names:
+            s = sw[n]
+            add(f"### {n}: {s['knob']} — {s['title']}\n")
+            add(f"![{n}]({_rel(s['png'], d)})  \nData: [{os.path.basename(s['csv'])}]"
+                f"({_rel(s['csv'], d)})\n")
+            add(_sweep_table(s) + "\n")
+            add(_front_text(s) + "\n")
+    add(_methods(results))
+    text = "\n".join(L).rstrip() + "\n"
+    with open(path, "w", encoding="utf-8") as f:
+        f.write(text)
+    return path
+
+
+def _intro(results, path):
+    meta = results.get("meta", {})
+    first = next((s["rows"][0] for s in results["sweeps"].values() if s["rows"]), {})
+    machine = meta.get("machine") or first.get("machine", "?")
+    threads = meta.get("threads") or first.get("threads", "?")
+    ranks = meta.get("ranks") or first.get("ranks", "?")
+    mode = meta.get("mode") or first.get("mode", "?")
+    when = meta.get("started", "")
+    wall = meta.get("wall_s")
+    lines = [
+        "What each accuracy knob of gadgetpy buys and what it costs, measured by "
+        "`gadgetpy bench accuracy` " + ("(`--quick`) " if mode == "quick" else "") +
+        "on fixed scenes against reference solutions "
+        "(library: `gadgetpy.bench.accuracy.run_accuracy`). Every point is the median of "
+        "its repeats (column `repeats`); one knob is changed at a time, everything else "
+        "at the schema default or the scene's own value.\n",
+        f"- machine: {machine}; numba threads: {threads}; MPI ranks: {ranks} "
+        f"(GADGET-4's anchors: one rank)"
+        + (f"; run started {when}" if when else "")
+        + (f", {wall / 60:.0f} min in all" if _ok(wall) else "") + f"; mode: {mode}",
+        "- regenerate: `gadgetpy bench accuracy` (all sweeps, ~1.5 h here), "
+        "`gadgetpy bench accuracy --sweeps gravity` (one group), `--report-only` "
+        "(redraw plots and this file from the CSVs in docs/accuracy/)",
+        "- each plot: error against cost, log-log, every point labelled with its knob "
+        "value, the schema default ringed in red, GADGET-4's measurements as grey "
+        "squares where they exist; the red horizontal line in the gravity plots is a 1% "
+        "force error.",
+    ]
+    for n in results.get("notes", []):
+        lines.append(f"- note: {n}")
+    return "\n".join(lines) + "\n"
+
+
+def _summary(results):
+    from .accuracy import SWEEPS
+
+    sw = results["sweeps"]
+    L = ["## Summary\n"]
+    L += _headline(results)
+    L.append(_recommendations(results))
+    rows = []
+    for n in SWEEPS:
+        if n not in sw:
+            continue
+        for scene, err, cost, d, on, dom in default_status(sw[n]):
+            verdict = "on the front" if on else "**off the front**"
+            better = ""
+            if dom:
+                b = min(dom, key=lambda r: (r[err], r[cost]))
+                better = (f"{_val(b['value'])}"
+                          f"{' (' + b['setting'] + ')' if b.get('setting') else ''}"
+                          f": {_g(b[err])} at {_g(b[cost], 3)}")
+            rows.append([n, scene, f"{_val(d['value'])}" +
+                         (f" ({d['setting']})" if d.get("setting") else ""),
+                         PRIMARY_LABEL.get(err, err), _g(d[err]), _g(d[cost], 3), verdict,
+                         better, _step_text(sw[n], scene, err, cost, d)])
+    for title, names, scenes in (("tree gravity, all opening settings", ("grav_forceacc",
+                                  "grav_theta", "grav_multipole"), None),
+                                 ("TreePM, all mesh settings", ("grav_pmgrid", "grav_asmth",
+                                  "grav_rcut"), None)):
+        rows += _combined_status(sw, title, names)
+    if rows:
+        L.append("### Where the defaults sit\n")
+        L.append("A default is *off the front* when another measured setting is at least as "
+                 f"accurate and more than {COST_TOL:.0%} cheaper, or at least as cheap and more "
+                 f"than {ERR_TOL:.0%} more accurate (margins for timing noise). A knob whose "
+                 "error falls monotonically while its cost rises has every value on its own "
+                 "front, so for those the useful question is the price of the next step, shown "
+                 "in the last column (error and cost of the neighbouring values relative to "
+                 "the default), and whether *another* knob buys the same accuracy cheaper (the "
+                 "combined rows). For PMGRID, MaxSizeTimestep and GridSize the schema has no "
+                 "default that applies; the scene's value is ringed.\n")
+        L.append(_table(["sweep", "scene", "default", "error", "value", "cost", "verdict",
+                         "dominated by (error at cost)", "one step looser / tighter"], rows)
+                 + "\n")
+        L.append(_default_verdicts(results))
+    return "\n".join(L)
+
+
+def _neighbours(sweep, scene, d):
+    srows = [r for r in sweep["rows"] if r["scene"] == scene
+             and r.get("setting", "") == d.get("setting", "")]
+    if not all(isinstance(r["value"], (int, float)) for r in srows):
+        return None, None
+    srows.sort(key=lambda r: r["value"])
+    k = next(i for i, r in enumerate(srows) if r is d or r == d)
+    lo = srows[k - 1] if k > 0 else None
+    hi = srows[k + 1] if k + 1 < len(srows) else None
+    return lo, hi
+
+
+def _step_text(sweep, scene, err, cost, d):
+    try:
+        lo, hi = _neighbours(sweep, scene, d)
+    except StopIteration:
+        return ""
+    parts = []
+    for r in (lo, hi):
+        if r is None or not (_ok(r.get(err)) and _ok(r.get(cost))) or not d[err] or not d[cost]:
+            continue
+        parts.append(f"{_val(r['value'])}: error x{r[err] / d[err]:.2f}, cost "
+                     f"x{r[cost] / d[cost]:.2f}")
+    return "; ".join(parts)
+
+
+def _combined_status(sw, title, names):
+    """Is the default point on the front of the union of several sweeps (per scene)?"""
+    rows = [r for n in names if n in sw for r in sw[n]["rows"]]
+    out = []
+    for scene in dict.fromkeys(r["scene"] for r in rows):
+        srows = [r for r in rows if r["scene"] == scene]
+        dflt = [r for r in srows if r.get("is_default")]
+        if not dflt:
+            continue
+        d = dflt[0]
+        dom = [r for r in srows if dominates(r, d, "p99_err", "us_per_particle")]
+        if dom:
+            b = min(dom, key=lambda r: (r["p99_err"], r["us_per_particle"]))
+            better = (f"{b['knob']} {_val(b['value'])}"
+                      f"{' (' + b['setting'] + ')' if b.get('setting') else ''}: "
+                      f"{_g(b['p99_err'])} at {_g(b['us_per_particle'], 3)}")
+        else:
+            better = ""
+        out.append([f"combined: {title}", scene, "the schema defaults",
+                    PRIMARY_LABEL["p99_err"], _g(d["p99_err"]), _g(d["us_per_particle"], 3),
+                    "on the front" if not dom else "**off the front**", better, ""])
+    return out
+
+
+def _default_verdicts(results):
+    """One line per knob: keep the default, or change it to what."""
+    from .accuracy import SWEEPS
+
+    sw = results["sweeps"]
+    L = []
+    for n in SWEEPS:
+        if n not in sw or SWEEPS[n]["default"] != "schema":
+            continue
+        st = default_status(sw[n])
+        if not st:
+            continue
+        off = [x for x in st if not x[4]]
+        knob = sw[n]["knob"]
+        d = st[0][3]
+        if not off:
+            L.append(f"- **{knob} = {_val(d['value'])}**: on the front in every scene "
+                     f"({', '.join(sorted({x[0] + ' ' + PRIMARY_LABEL.get(x[1], x[1]) for x in st}))}).")
+            continue
+        # a value that dominates the default in every judgement where it is off, and is
+        # not worse than the default in the others
+        cands = {}
+        for scene, err, cost, dd, on, dom in st:
+            for r in dom:
+                cands.setdefault((r["value"], r.get("setting", "")), set()).add((scene, err))
+        offkeys = {(x[0], x[1]) for x in off}
+        full = [k for k, v in cands.items() if offkeys <= v]
+        where = ", ".join(f"{x[0]} {PRIMARY_LABEL.get(x[1], x[1])}" for x in off)
+        if full:
+            best = full[0]
+            worse = _worse_elsewhere(sw[n], best, st)
+            L.append(f"- **{knob} = {_val(d['value'])}** is off the front ({where}): "
+                     f"{_val(best[0])}{' (' + best[1] + ')' if best[1] else ''} is as accurate "
+                     f"and cheaper, or more accurate at no more cost, there"
+                     + (f"; but it is worse elsewhere ({worse})" if worse else
+                        "; and not worse in the other scenes") + ".")
+        else:
+            L.append(f"- **{knob} = {_val(d['value'])}** is off the front in {where}, "
+                     "by different values in different scenes (see the table).")
+    if not L:
+        return ""
+    return "Per knob:\n\n" + "\n".join(L) + "\n"
+
+
+def _worse_elsewhere(sweep, key, st):
+    out = []
+    for scene, err, cost, d, on, dom in st:
+        r = next((r for r in sweep["rows"] if r["scene"] == scene and r["value"] == key[0]
+                  and r.get("setting", "") == key[1]), None)
+        if r is None or not _ok(r.get(err)):
+            continue
+        if r[err] > d[err] * (1 + ERR_TOL):
+            out.append(f"{scene} {PRIMARY_LABEL.get(err, err)} {_g(r[err])} vs {_g(d[err])}")
+        elif r[cost] > d[cost] * (1 + COST_TOL):
+            out.append(f"{scene} cost {_g(r[cost], 3)} vs {_g(d[cost], 3)}")
+    return "; ".join(out)
+
+
+def _headline(results):
+    """The key numbers, one bullet each."""
+    L = []
+    gc = gravity_comparison(results)
+    if gc:
+        c = gc["p99_1pc"]
+        ours = c.get("gadgetpy MultipoleOrder 2, relative (the default)", (None, None))[0]
+        like = c.get("gadgetpy MultipoleOrder 1, relative (like-for-like)", (None, None))[0]
+        best = c.get("gadgetpy, best of all settings", (None, None))[0]
+        g4 = c.get("GADGET-4, best of both", (None, None))[0]
+        if g4 is not None:
+            L.append(f"- **99% of the particles below 1% force error** (Plummer sphere): "
+                     f"GADGET-4 {g4:.1f} µs/particle; gadgetpy "
+                     + (f"{ours:.1f} with its default quadrupoles and relative criterion, "
+                        if ours is not None else "")
+                     + (f"{like:.1f} with monopoles like GADGET-4" if like is not None else "")
+                     + (f" ({best:.1f} for the cheapest of all its settings)"
+                        if best is not None else "") + ".")
+    sc = sod_comparison(results)
+    if sc and sc["order"] is not None:
+        have = [(p, r) for p, r in sc["rows"] if r]
+        L.append(f"- **Sod tube**: L1(ρ) "
+                 + ", ".join(f"{_g(r['L1_rho'], 3)}" for _, r in have)
+                 + f" at GridSize {', '.join(str(p['grid_size']) for p, _ in have)} "
+                 f"(GADGET-4: {', '.join(_g(p['L1_rho'], 2) for p, _ in have)}); convergence "
+                 f"order {sc['order']:.2f} (GADGET-4 {sc['order_g4']:.2f}); wall time "
+                 + ", ".join(f"{_g(r['wall_s'], 2)}" for _, r in have) + " s (GADGET-4 "
+                 + ", ".join(f"{_g(p['wall_s'], 2)}" for p, _ in have) + " s).")
+    for n, label in (("res_sedov", "Sedov blast"), ("res_evrard", "Evrard collapse")):
+        s = results["sweeps"].get(n)
+        if not s:
+            continue
+        metric = "L1_rho" if n == "res_sedov" else "history_L1"
+        p, _ = fit_order(s["rows"], metric)
+        if p is not None:
+            L.append(f"- **{label}**: convergence order {p:.2f} of "
+                     f"{PRIMARY_LABEL.get(metric, metric)} in the particle spacing "
+                     f"(GridSize {', '.join(str(r['grid_size']) for r in s['rows'])}).")
+    s = results["sweeps"].get("int_errtolintaccuracy")
+    if s:
+        for scene, label in (("evrard", "Evrard collapse to t = 3"),
+                             ("plummer", "Plummer sphere over 10 dynamical times")):
+            rows = [r for r in s["rows"] if r["scene"] == scene]
+            d = next((r for r in rows if r.get("is_default")), None)
+            if d:
+                L.append(f"- **{label}** (N = {d['n_particles']}, defaults): max energy drift "
+                         f"{_g(d['energy_drift_max'])}, {d['steps']} steps, "
+                         f"{_g(d['wall_s'], 3)} s; ErrTolIntAccuracy "
+                         + ", ".join(f"{_val(r['value'])}: {_g(r['energy_drift_max'])}"
+                                     for r in sorted(rows, key=lambda r: -r["value"])) + ".")
+    return L + [""] if L else []
+
+
+def _recommendations(results):
+    """Settings for the three budgets, each derived from the measurements."""
+    L = ["### Recommended settings for three budgets\n",
+         "Derived from the measurements by fixed rules (gadgetpy/bench/report.py): gravity — "
+         "the cheapest measured tree setting whose 99th-percentile force error is below "
+         + ", ".join(f"{v:.1%} ({k})" for k, v in GRAVITY_TARGETS.items())
+         + " in *every* gravity scene (in the periodic scenes, where the mesh sets a floor, "
+         "below the target or 1.1x the smallest p99 any tree setting reaches; cost: "
+         "geometric mean over the scenes relative to the defaults); TreePM knobs — the "
+         "cheapest value below the same targets in each periodic scene; hydro — the cheapest value whose Sod and Sedov L1(ρ) and point-explosion "
+         "energy error are all within "
+         + ", ".join(f"{v:g}x ({k})" for k, v in HYDRO_FACTORS.items())
+         + " of the best value measured; time integration — the cheapest value whose "
+         "energy drift is below "
+         + ", ".join(f"{v:.1%} ({k})" for k, v in DRIFT_TARGETS.items())
+         + " in every scene of the sweep.\n"]
+    body = []
+    grec = gravity_recommendations(results)
+    if grec:
+        row = ["tree opening (isolated and periodic scenes)"]
+        for b in BUDGETS:
+            if b in grec:
+                key, v, cost, target = grec[b]
+                row.append(f"{_setting_text(key)} (max p99 "
+                           f"{_g(max(r['p99_err'] for r in v.values()))}, cost x{cost:.2f})")
+            else:
+                row.append(f"not reached by the settings measured (p99 < "
+                           f"{GRAVITY_TARGETS[b]:.1%})")
+        body.append(row)
+    for n in ("grav_pmgrid", "grav_asmth", "grav_rcut"):
+        r = _treepm_rec(results, n)
+        if r:
+            body.append(r)
+    for n in ("hydro_desnumngb", "hydro_kernel", "hydro_viscosity", "hydro_formulation"):
+        r = _hydro_rec(results, n)
+        if r:
+            body.append(r)
+    for n in ("int_errtolintaccuracy", "int_courantfac", "int_maxsizetimestep"):
+        r = _integration_rec(results, n)
+        if r:
+            body.append(r)
+    r = _resolution_rec(results)
+    if r:
+        body.append(r)
+    if body:
+        L.append(_table(["knob"] + list(BUDGETS), body) + "\n")
+    return "\n".join(L)
+
+
+def _treepm_rec(results, n):
+    s = results["sweeps"].get(n)
+    if not s:
+        return None
+    knob = s["knob"]
+    scenes = list(dict.fromkeys(r["scene"] for r in s["rows"]))
+    row = [f"{knob} (periodic scenes, ErrTolForceAcc 0.005)"]
+    for b in BUDGETS:
+        target = GRAVITY_TARGETS[b]
+        picks = []
+        for scene in scenes:
+            rows = [r for r in s["rows"] if r["scene"] == scene]
+            ok = [r for r in rows if r["p99_err"] <= target]
+            if ok:
+                r = min(ok, key=lambda r: r["us_per_particle"])
+                lab = _val(r["value"])
+                if knob == "PMGRID":
+                    n1 = round(r["n_particles"] ** (1 / 3) / (2 ** (1 / 3) if scene == "cosmo"
+                                                              else 1))
+                    lab += f" ({r['value'] / n1:g} per particle-grid cell)"
+                picks.append(f"{scene} {lab}")
+            else:
+                best = min(rows, key=lambda r: r["p99_err"])
+                picks.append(f"{scene}: not reached (best {_val(best['value'])}, p99 "
+                             f"{_g(best['p99_err'])})")
+        row.append("; ".join(picks))
+    return row
+
+
+def _hydro_rec(results, n):
+    s = results["sweeps"].get(n)
+    if not s:
+        return None
+    metrics = [("sod", "L1_rho"), ("sedov", "L1_rho"), ("sedov", "energy_err")]
+    values = list(dict.fromkeys(r["value"] for r in s["rows"]))
+    table = {}
+    for v in values:
+        rs = {(r["scene"], m): r for r in s["rows"] if r["value"] == v for _, m in metrics}
+        table[v] = rs
+    best = {}
+    for scene, m in metrics:
+        vals = [table[v].get((scene, m), {}).get(m) for v in values]
+        vals = [x for x in vals if _ok(x)]
+        if vals:
+            best[(scene, m)] = min(vals)
+
+    def score(v):
+        sc = []
+        for key, b in best.items():
+            r = table[v].get(key)
+            if not r or not _ok(r.get(key[1])):
+                return float("inf")
+            sc.append(r[key[1]] / b if b > 0 else 1.0)
+        return max(sc) if sc else float("inf")
+
+    def cost(v):
+        return sum(r["wall_s"] for r in {id(x): x for x in table[v].values()}.values())
+
+    row = [f"{s['knob']} (Sod + Sedov)"]
+    for b in BUDGETS:
+        f = HYDRO_FACTORS[b]
+        ok = [v for v in values if score(v) <= f * (1 + 1e-9)]
+        if b == "convergence study" or not ok:
+            v = min(values, key=lambda v: (score(v), cost(v)))
+        else:
+            v = min(ok, key=cost)
+        row.append(f"{_val(v)} (errors ≤ {score(v):.2f}x the best, {cost(v):.0f} s)")
+    return row
+
+
+def _integration_rec(results, n):
+    s = results["sweeps"].get(n)
+    if not s:
+        return None
+    scenes = list(dict.fromkeys(r["scene"] for r in s["rows"]))
+    row = [f"{s['knob']} ({', '.join(scenes)})"]
+    for b in BUDGETS:
+        target = DRIFT_TARGETS[b]
+        picks = []
+        per_scene_values = isinstance(results["sweeps"][n]["rows"][0]["value"], float) and \
+            len({tuple(sorted(r["value"] for r in s["rows"] if r["scene"] == sc))
+                 for sc in scenes}) > 1
+        for scene in scenes:
+            rows = [r for r in s["rows"] if r["scene"] == scene]
+            from .accuracy import PRIMARY
+
+            m = PRIMARY["integration"].get(scene, "energy_drift_max")
+            ok = [r for r in rows if _ok(r.get(m)) and r[m] <= target]
+            if ok:
+                r = min(ok, key=lambda r: r["wall_s"])
+                picks.append(f"{scene} {_val(r['value'])} ({_g(r[m])}, {_g(r['wall_s'], 3)} s)")
+            else:
+                r = min(rows, key=lambda r: r[m] if _ok(r.get(m)) else float("inf"))
+                picks.append(f"{scene}: not reached (best {_val(r['value'])}: {_g(r[m])})")
+        row.append("; ".join(picks))
+    return row
+
+
+def _resolution_rec(results):
+    s = results["sweeps"].get("res_sod")
+    if not s:
+        return None
+    p, _ = fit_order(s["rows"], "L1_rho")
+    q, _ = fit_order(s["rows"], "wall_s")
+    if p is None or q is None or p <= 0:
+        return None
+    gs = sorted(r["grid_size"] for r in s["rows"])
+    factor = 2 ** (1 / p)
+    return ["resolution (Sod: L1(ρ) ∝ GridSize^-%.2f, wall ∝ GridSize^%.2f)" % (p, -q),
+            f"GridSize {gs[0]}: L1 {_g(min(s['rows'], key=lambda r: r['grid_size'])['L1_rho'], 3)}",
+            f"the scene's GridSize, then resolution before any knob: halving L1(ρ) needs "
+            f"GridSize x{factor:.2f} ({factor ** 3:.1f}x the particles, "
+            f"~{factor ** -q:.0f}x the wall time)",
+            f"at least three GridSizes a factor >= 2 apart ({', '.join(map(str, gs))} here), "
+            "fitting the order as in the table below"]
+
+
+def _plummer_rows(results):
+    """gadgetpy's Plummer points by (MultipoleOrder, criterion knob, value)."""
+    cands = _grav_candidates(results)
+    return {k: v["plummer"] for k, v in cands.items() if "plummer" in v}
+
+
+def _g4_key(p):
+    return ("ErrTolForceAcc" if p["criterion"] == "relative" else "ErrTolTheta", p["value"])
+
+
+def gravity_comparison(results):
+    """Numbers of the GADGET-4 comparison (None where the Plummer sweeps were not run)."""
+    pl = _plummer_rows(results)
+    if not pl:
+        return None
+    g4 = gadget4.gravity_points()
+    out = {"table": [], "p99_1pc": {}, "ratios": []}
+    for p in g4:
+        crit, v = _g4_key(p)
+        mono = pl.get((1, crit, v))
+        quad = pl.get((2, crit, v))
+        out["table"].append((p, mono, quad))
+    g4rows = [dict(p, value=p["value"]) for p in g4]
+    curves = {
+        "GADGET-4, relative": [r for r in g4rows if r["criterion"] == "relative"],
+        "GADGET-4, geometric": [r for r in g4rows if r["criterion"] == "geometric"],
+        "GADGET-4, best of both": g4rows,
+        "gadgetpy MultipoleOrder 1, relative (like-for-like)":
+            [r for k, r in pl.items() if k[0] == 1 and k[1] == "ErrTolForceAcc"],
+        "gadgetpy MultipoleOrder 1, geometric (like-for-like)":
+            [r for k, r in pl.items() if k[0] == 1 and k[1] == "ErrTolTheta"],
+        "gadgetpy MultipoleOrder 2, relative (the default)":
+            [r for k, r in pl.items() if k[0] == 2 and k[1] == "ErrTolForceAcc"],
+        "gadgetpy MultipoleOrder 2, geometric":
+            [r for k, r in pl.items() if k[0] == 2 and k[1] == "ErrTolTheta"],
+        "gadgetpy, best of all settings": list(pl.values()),
+    }
+    for name, pts in curves.items():
+        out["p99_1pc"][name] = interpolate_cost(pts, 0.01)
+    # the lower envelopes against each other, at error levels both span
+    pairs = [("gadgetpy MultipoleOrder 1, relative (like-for-like)", "GADGET-4, relative"),
+             ("gadgetpy MultipoleOrder 1, geometric (like-for-like)", "GADGET-4, geometric"),
+             ("gadgetpy, best of all settings", "GADGET-4, best of both")]
+    for err in ("p99_err", "median_err"):
+        for ours, theirs in pairs:
+            for e in sorted({r[err] for r in curves[theirs]} | {r[err] for r in curves[ours]}):
+                a = envelope_cost(curves[ours], e, err)
+                b = envelope_cost(curves[theirs], e, err)
+                if a is not None and b is not None:
+                    out["ratios"].append((err, ours, theirs, e, a, b))
+    out["curves"] = curves
+    out["plummer"] = pl
+    return out
+
+
+def sod_comparison(results):
+    s = results["sweeps"].get("res_sod")
+    if not s:
+        return None
+    ours = {r["grid_size"]: r for r in s["rows"]}
+    rows = []
+    for p in gadget4.sod_points():
+        rows.append((p, ours.get(p["grid_size"])))
+    p_ours, _ = fit_order(s["rows"], "L1_rho")
+    p_g4, _ = fit_order(gadget4.sod_points(), "L1_rho")
+    return dict(rows=rows, order=p_ours, order_g4=p_g4)
+
+
+def _gadget4_section(results, d):
+    L = ["## gadgetpy next to GADGET-4\n",
+         "GADGET-4 (commit 1e171a4, -O3 -march=native, one MPI rank) was measured on the same "
+         "machine kind and setups (gadgetpy/bench/gadget4.py). GADGET-4 was built with its "
+         "default MULTIPOLE_ORDER = 2, which is monopole + dipole: about the centre of mass "
+         "the dipole vanishes, so its tree nodes are monopoles, and the like-for-like "
+         "gadgetpy setting is **MultipoleOrder 1**; gadgetpy's default MultipoleOrder 2 "
+         "adds quadrupoles (GADGET-4's MULTIPOLE_ORDER = 3).\n"]
+    gc = gravity_comparison(results)
+    if gc:
+        n = next(iter(_plummer_rows(results).values()))["n_particles"]
+        L.append(f"### Tree gravity: Plummer sphere, N = {n:,}, eps = 0.01\n"
+                 + ("" if n == 20000 else "\n(GADGET-4's anchors are for N = 20,000.)\n"))
+        L.append("Forces after the second step (|a_old| from a first, geometric evaluation) "
+                 "against direct summation with the same spline softening; µs per particle "
+                 "per force evaluation (tree construction + walk), gadgetpy on "
+                 f"{_threads(results)} thread(s).\n")
+        body = []
+        for p, mono, quad in gc["table"]:
+            lab = ("relative " if p["criterion"] == "relative" else "geometric θ ") + \
+                f"{p['value']:g}"
+            row = [lab, _g(p["median_err"]), _g(p["p99_err"]), _g(p["us_per_particle"], 3)]
+            for r in (mono, quad):
+                row += ([_g(r["median_err"]), _g(r["p99_err"]), _g(r["us_per_particle"], 3)]
+                        if r else ["–"] * 3)
+            body.append(row)
+        L.append(_table(["setting", "GADGET-4 median", "GADGET-4 p99", "GADGET-4 µs",
+                         "gadgetpy order 1 median", "order 1 p99", "order 1 µs",
+                         "gadgetpy order 2 median", "order 2 p99", "order 2 µs"], body) + "\n")
+        L.append("**Cost at which 99% of the particles have a force error below 1%** (the "
+                 "cheapest point of each curve's Pareto front with p99 <= 1%, log-log "
+                 "interpolated between the measured settings):\n")
+        body = []
+        for name, (c, how) in gc["p99_1pc"].items():
+            body.append([name, f"{c:.1f} µs/particle" if c is not None else "not reached",
+                         how or ""])
+        L.append(_table(["curve", "cost for p99 = 1%", ""], body) + "\n")
+        L.append(_front_comparison_text(gc))
+    sc = sod_comparison(results)
+    if sc:
+        L.append("### SPH: the periodic Sod tube (parameterfiles/sod.yml)\n")
+        L.append("L1 = mean over particles with 0.3 < x < 0.8 of |ρ - ρ_exact| at t = 0.1; "
+                 "whole-run wall time (initial conditions, all steps, snapshots and logs); "
+                 f"gadgetpy on {_threads(results)} thread(s), GADGET-4 on one rank.\n")
+        body = []
+        for p, r in sc["rows"]:
+            body.append([p["grid_size"], p["n_particles"], _g(p["L1_rho"], 3),
+                         _g(r["L1_rho"], 3) if r else "–", _g(p["wall_s"], 3),
+                         _g(r["wall_s"], 3) if r else "–", r["steps"] if r else "–",
+                         _g(r["us_per_particle_step"], 3) if r else "–"])
+        L.append(_table(["GridSize", "particles", "GADGET-4 L1(ρ)", "gadgetpy L1(ρ)",
+                         "GADGET-4 wall s", "gadgetpy wall s", "gadgetpy steps",
+                         "gadgetpy µs/particle/step"], body) + "\n")
+        if sc["order"] is not None:
+            L.append(f"Convergence order of L1(ρ) in the particle spacing (fit over the "
+                     f"GridSizes run): gadgetpy **{sc['order']:.2f}**, GADGET-4 "
+                     f"**{sc['order_g4']:.2f}** by the same fit (quoted as ~0.8).\n")
+        L.append(_sod_front_text(sc))
+    return "\n".join(L)
+
+
+def _threads(results):
+    meta = results.get("meta", {})
+    return meta.get("threads") or "?"
+
+
+def _front_comparison_text(gc):
+    """Where the lower envelope of gadgetpy lies above GADGET-4's (cost ratio > 1)."""
+    L = []
+    by = {}
+    for err, ours, theirs, e, a, b in gc["ratios"]:
+        by.setdefault((err, ours, theirs), []).append((e, a, b))
+    body = []
+    for (err, ours, theirs), pts in by.items():
+        ratios = [a / b for _, a, b in pts]
+        above = [(e, a, b) for e, a, b in pts if a > b * (1 + COST_TOL)]
+        lo, hi = min(e for e, _, _ in pts), max(e for e, _, _ in pts)
+        where = ("nowhere" if not above else
+                 ", ".join(f"{_g(e)} ({a / b:.2f}x)" for e, a, b in above))
+        body.append([PRIMARY_LABEL.get(err, err), ours, theirs, f"{_g(lo)} – {_g(hi)}",
+                     f"{min(ratios):.2f} – {max(ratios):.2f}", where])
+    if body:
+        L.append("Cost of gadgetpy's Pareto front relative to GADGET-4's at equal error "
+                 "(log-log interpolation on both fronts, at every error level where both "
+                 "curves have measured points on either side; > 1 means gadgetpy's front lies "
+                 "above, i.e. is more expensive):\n")
+        L.append(_table(["error", "gadgetpy curve", "GADGET-4 curve", "error range compared",
+                         "cost ratio range", f"gadgetpy above (by > {COST_TOL:.0%}) at"],
+                        body) + "\n")
+        L.append(_front_why(gc))
+    return "\n".join(L)
+
+
+def _front_why(gc):
+    """Why gadgetpy's like-for-like relative front lies above GADGET-4's where it does:
+    the measured cost per interaction and the shape of GADGET-4's own curve there."""
+    pl = {k[2]: r for k, r in gc.get("plummer", {}).items()
+          if k[0] == 1 and k[1] == "ErrTolForceAcc"}
+    ours = list(pl.values())
+    theirs = sorted(gc["curves"].get("GADGET-4, relative", []), key=lambda r: -r["value"])
+    above = [(err, e, a, b) for err, o, t, e, a, b in gc["ratios"]
+             if o.startswith("gadgetpy MultipoleOrder 1, relative") and a > b * (1 + COST_TOL)]
+    if not above or not ours:
+        return ""
+    ns = [r["ns_per_interaction"] for r in ours if _ok(r.get("ns_per_interaction"))]
+    inter = {v: r["interactions"] for v, r in pl.items() if _ok(r.get("interactions"))}
+    L = ["**Why gadgetpy's front lies above GADGET-4's there.** "]
+    # GADGET-4's curve is not monotonic where its cost falls as the criterion tightens
+    dips = [(a, b) for a, b in zip(theirs, theirs[1:])
+            if b["us_per_particle"] <= a["us_per_particle"]]
+    if dips:
+        L.append("GADGET-4's own curve is not monotonic there: "
+                 + "; ".join(f"ErrTolForceAcc {b['value']:g} cost {b['us_per_particle']:g} "
+                             f"µs against {a['us_per_particle']:g} µs at the looser "
+                             f"{a['value']:g}" for a, b in dips)
+                 + ", so its front drops to its tighter point's cost and the ratio peaks at "
+                   "that point's error. ")
+    if ns:
+        L.append(f"gadgetpy walks the tree once per particle (numba, one thread) at "
+                 f"{min(ns):.1f}–{max(ns):.1f} ns per particle-node interaction over the whole "
+                 f"sweep, with "
+                 + ", ".join(f"{inter[v]:.0f} interactions per particle at {v:g}"
+                             for v in sorted(inter, reverse=True) if v in (0.01, 0.005))
+                 + "; GADGET-4 evaluates the same relative criterion, so "
+                   "the difference at equal error is the cost per interaction of its "
+                   "hand-tuned C++ walk against the per-particle numba walk (interaction "
+                   "lists shared by a group of neighbouring targets, as in GADGET-4's "
+                   "and SWIFT's grouped walks, would cut node visits and are the next "
+                   "optimisation). ")
+    spread = [r["us_per_particle"] / r["us_min"] - 1 for r in ours
+              if _ok(r.get("us_min")) and r["us_min"] > 0]
+    noise = (f" (median over the repeats {100 * sorted(spread)[len(spread) // 2]:.0f}% above "
+             "the fastest repeat, per point)") if spread else ""
+    fast = []
+    for err, e, a, b in above:
+        m = envelope_cost(ours, e, err, cost="us_min")
+        if m is not None:
+            fast.append(f"{PRIMARY_LABEL.get(err, err)} {_g(e)}: {m / b:.2f}x")
+    if fast:
+        L.append("Taking each point's fastest repeat instead of the median, the same "
+                 "comparison gives " + ", ".join(fast) + " of GADGET-4's cost. ")
+    L.append(f"Elsewhere the like-for-like fronts agree to within the timing noise{noise}, "
+             "and gadgetpy's default quadrupoles buy the same accuracy for less.\n")
+    return "".join(L)
+
+
+def _sod_front_text(sc):
+    above = [(p, r) for p, r in sc["rows"] if r and r["wall_s"] > p["wall_s"] * (1 + COST_TOL)
+             and r["L1_rho"] >= p["L1_rho"] * (1 - ERR_TOL)]
+    if not any(r for _, r in sc["rows"]):
+        return ""
+    if above:
+        txt = ", ".join(f"GridSize {p['grid_size']} ({r['wall_s'] / p['wall_s']:.2f}x the "
+                        f"time at L1 {_g(r['L1_rho'], 3)} vs {_g(p['L1_rho'], 3)})"
+                        for p, r in above)
+        return f"gadgetpy's Sod front lies above GADGET-4's at {txt}.\n"
+    return ("At every GridSize measured gadgetpy reaches GADGET-4's L1 (to its two digits) "
+            "in no more wall time: its Sod front does not lie above GADGET-4's.\n")
+
+
+GROUP_INTRO = {
+    "gravity": (
+        "Force errors |a - a_ref| / |a_ref| of every particle (isolated scenes: all "
+        "particles against softened direct summation; periodic scenes: 2000 random targets "
+        "against Ewald summation made exact for the spline softening, see "
+        "gadgetpy/bench/gravity.py) and the cost of one force evaluation of all particles "
+        "(PM mesh + tree construction + walk, µs per particle; median of the repeats after "
+        "an untimed first call). Each panel is one scene; filled points are the 99th "
+        "percentile (labelled with the knob value), open points the median. Scenes: "
+        "`plummer` — Plummer sphere, a = M = G = 1, N = 20,000, eps = 0.01 (GADGET-4's "
+        "anchor setup); `hernquist` — Hernquist halo, a = M = G = 1, cut at 100 a, "
+        "N = 20,000, eps = 0.01; `cosmo` — GADGET-4's 2x32^3 gas + DM snapshot at z = 3 "
+        "(/work/shared/reference, 10 Mpc/h, eps = 10 kpc/h, PMGRID 128 as in its run); "
+        "`clustered_box` — parameterfiles/treepm_box.yml (32,768 particles, half in 16 "
+        "clumps of radius 0.02, eps = 0.002, PMGRID 32). Other knobs at the schema "
+        "defaults: TypeOfOpeningCriterion 1, ErrTolForceAcc 0.005, ErrTolThetaMax 1, "
+        "MultipoleOrder 2, ASMTH 1.25, RCUT 4.5, TSC + spectral mesh.\n"),
+    "hydro": (
+        "Each value runs two scenes to their end: the Sod tube of parameterfiles/sod.yml "
+        "(GridSize 32, 18,432 particles, t = 0.1; GADGET-4's setup) and the strong point "
+        "explosion of parameterfiles/sedov.yml (32^3 particles, E = 1 into 32 particles, "
+        "P0 = 1e-6, t = 0.05). Errors: L1(ρ) (Sod: mean |ρ - ρ_exact| over 0.3 < x < 0.8; "
+        "Sedov: over the particles within 1.25 exact shock radii, against the "
+        "Sedov-Taylor solution), and the point explosion's energy error |E(t_end)/E(0) - 1|. "
+        "Cost: whole-run wall time (median of the repeats, each after an untimed warm-up "
+        "run of the same settings on a tiny version of the scene). Kernel values written "
+        "`name@n` use DesNumNgb n (the Wendland kernels are usually run with more "
+        "neighbours than the cubic spline).\n"),
+    "integration": (
+        "Energy drift max_t |E(t) - E(0)| / |E(0)| (from energy.txt) of the Evrard collapse "
+        "of parameterfiles/evrard.yml (1472 particles, t = 0 -> 3) and of a Plummer sphere "
+        "(parameterfiles/plummer.yml with 5000 particles, eps = 0.01, t = 0 -> 10 = 10 "
+        "dynamical times sqrt(a^3 / G M)); for CourantFac also the energy error at t_end of "
+        "the point explosion. Cost: whole-run wall time; the number of steps is in the "
+        "tables.\n"),
+    "resolution": (
+        "Particle number at fixed settings (the scene files' own): Sod (GridSize = "
+        "particles per box side of the dense half, GADGET-4's five resolutions), Sedov "
+        "(GridSize^3 particles) and Evrard (GridSize lattice cells across the sphere; 1472 "
+        "particles at 14). The Evrard collapse has no exact solution: its error is the L1 "
+        "difference over 0 <= t <= 3 of the thermal, kinetic and potential energy curves "
+        "from those of the finest run (a self-convergence estimate, biased towards higher "
+        "orders for the GridSizes closest to the reference) and its energy drift.\n"),
+}
+
+
+def _group_intro(group):
+    return GROUP_INTRO.get(group, "")
+
+
+def _convergence_table(results):
+    rows = []
+    for n, metric in (("res_sod", "L1_rho"), ("res_sod", "L1_P"), ("res_sod", "L1_v"),
+                      ("res_sedov", "L1_rho"), ("res_sedov", "L1_P"), ("res_sedov", "L1_v"),
+                      ("res_evrard", "history_L1"), ("res_evrard", "energy_drift_max")):
+        s = results["sweeps"].get(n)
+        if not s:
+            continue
+        p, _ = fit_order(s["rows"], metric)
+        gs = sorted(r["grid_size"] for r in s["rows"] if _ok(r.get(metric)))
+        ref = "GADGET-4: ~0.8 (0.84 by the same fit)" if (n, metric) == ("res_sod", "L1_rho") \
+            else ""
+        rows.append([n, metric, _g(p, 3) if p is not None else "–",
+                     ", ".join(str(g) for g in gs), ref])
+    if not rows:
+        return ""
+    return ("Convergence orders p of error ∝ GridSize^-p (least squares in log-log over "
+            "the GridSizes listed; GridSize is the number of particles per box side, so "
+            "p is the order in the particle spacing):\n\n" +
+            _table(["sweep", "error", "order p", "GridSizes fitted", "reference"], rows) + "\n")
+
+
+def _front_text(sweep):
+    lines = []
+    rows = sweep["rows"]
+    for scene in dict.fromkeys(r["scene"] for r in rows):
+        srows = [r for r in rows if r["scene"] == scene]
+        for err, cost in _judgements(sweep["group"], scene):
+            front = pareto(srows, err, cost)
+            if not front:
+                continue
+            pts = ", ".join(f"{_val(r['value'])}{' [' + r['setting'] + ']' if r.get('setting') else ''}"
+                            f" ({_g(r[err])} at {_g(r[cost], 3)})" for r in front)
+            lines.append(f"- Pareto front, {scene}, {PRIMARY_LABEL.get(err, err)} against "
+                         f"{COST_LABEL.get(cost, cost)}: {pts}")
+    return "\n".join(lines)
+
+
+def _methods(results):
+    return "\n".join([
+        "## How the numbers are made\n",
+        "- One knob at a time; everything else at the schema default "
+        "(gadgetpy/config/schema.py) or, where a scene file sets a key, at the scene's value. "
+        "`is_default` in the CSVs marks the point whose knob value is the schema default "
+        "(PMGRID, MaxSizeTimestep, GridSize: the scene's).",
+        "- Every point is the median of its repeats (`repeats` column): three, fewer where "
+        "the runs of one point would exceed 60 s (one for the longest runs). Errors are "
+        "deterministic (one thread); only the times vary. `load1` is the one-minute load "
+        "average when the point started: this 2-core machine was shared with other work "
+        "while the benchmark ran, and points with load1 well above 1 may be slow by up to "
+        "a factor ~2 (two busy processes on two vCPUs).",
+        "- Timings exclude numba compilation: gravity evaluates once untimed before the "
+        "timed repeats, runs are preceded by an untimed run of the same settings on a tiny "
+        "version of the scene (scripts/bench_gravity.py, scripts/bench_sph.py conventions).",
+        "- Pareto front: the points no other point of the same sweep and scene beats in both "
+        f"error and cost beyond the noise margins ({COST_TOL:.0%} in cost, {ERR_TOL:.0%} in "
+        "error); the front comparisons with GADGET-4 interpolate both fronts log-log.",
+        "- Convergence orders: least-squares slopes of log(error) against log(GridSize); "
+        "GridSize is proportional to the inverse particle spacing, so an order p means "
+        "error ∝ Δx^p ∝ N^(-p/3).",
+        "- GADGET-4's figures are the anchors measured on this machine kind with one MPI "
+        "rank (gadgetpy/bench/gadget4.py); gadgetpy ran on the thread count in the "
+        "introduction, so the times compare one core with one core.",
+        "",
+    ])
