@@ -26,7 +26,7 @@ import numpy as np
 
 from ..tree.keys import BITS
 from ..tree.octree import Tree
-from .tree import node_moments, split_table, tree_walk
+from .tree import combine_children, node_moments, pack_nodes, split_table, tree_walk
 
 MAX_EXPORTS = 64
 
@@ -48,43 +48,7 @@ def node_moments_preset(nnodes, start, count, nxt, leaf, pos, mass, soft, preset
             hmax[k] = phmax[k]
         elif not leaf[k] and nxt[k] > k + 1:
             # recombine from the children (some of which may be preset)
-            mk = 0.0
-            cx = 0.0
-            cy = 0.0
-            cz = 0.0
-            hk = 0.0
-            c = k + 1
-            while c < nxt[k]:
-                mk += m[c]
-                cx += m[c] * com[c, 0]
-                cy += m[c] * com[c, 1]
-                cz += m[c] * com[c, 2]
-                hk = max(hk, hmax[c])
-                c = nxt[c]
-            if mk > 0:
-                cx /= mk
-                cy /= mk
-                cz /= mk
-            for q in range(6):
-                S[k, q] = 0.0
-            c = k + 1
-            while c < nxt[k]:
-                dx = com[c, 0] - cx
-                dy = com[c, 1] - cy
-                dz = com[c, 2] - cz
-                mc = m[c]
-                S[k, 0] += S[c, 0] + mc * dx * dx
-                S[k, 1] += S[c, 1] + mc * dy * dy
-                S[k, 2] += S[c, 2] + mc * dz * dz
-                S[k, 3] += S[c, 3] + mc * dx * dy
-                S[k, 4] += S[c, 4] + mc * dx * dz
-                S[k, 5] += S[c, 5] + mc * dy * dz
-                c = nxt[c]
-            m[k] = mk
-            com[k, 0] = cx
-            com[k, 1] = cy
-            com[k, 2] = cz
-            hmax[k] = hk
+            combine_children(k, nxt, m, com, S, hmax)
     return m, com, S, hmax
 
 
@@ -320,6 +284,10 @@ class DistributedTree:
         self.bmax = cat["bmax"].astype(float).reshape(nn, 3)
         bounds_preset(nn, self.start, self.count, self.next, self.leaf, self.pos, preset,
                       self.bmin, self.bmax)
+        self.nodei, self.nodef = pack_nodes(self.start, self.count, self.next, self.leaf,
+                                            self.owner, self.center, self.half, self.bmin,
+                                            self.bmax, self.nmass, self.ncom, self.nS,
+                                            self.nhmax)
         self.self_index = self_index  # by local particle (input order)
         self.piece_cells = np.array(sorted(piece_node), np.int64)
         self.piece_nodes = np.array([piece_node[c] for c in self.piece_cells.tolist()], np.int64)
@@ -352,12 +320,11 @@ class DistributedTree:
         tree_walk(np.ascontiguousarray(tpos, dtype=np.float64),
                   np.ascontiguousarray(tsoft, dtype=np.float64),
                   np.ascontiguousarray(aold, dtype=np.float64),
-                  np.ascontiguousarray(tself, dtype=np.int64), tfirst, tlast, self.nnodes,
-                  self.start, self.count, self.next, self.leaf, self.center, self.half,
-                  self.bmin, self.bmax, self.nmass, self.ncom, self.nS, self.nhmax, self.owner,
-                  self.pos, self.mass, self.soft, s["criterion"], s["theta"], s["theta_max"],
-                  s["alpha"], s["G"], s["quadrupole"], self.periodic, self.box, s["split"],
-                  s["rs"], s["rcut"], s["table"], s["du"], acc, pot, ninter, exports, nexport)
+                  np.ascontiguousarray(tself, dtype=np.int64), tfirst, tlast, self.nodei,
+                  self.nodef, self.pos, self.mass, self.soft, s["criterion"], s["theta"],
+                  s["theta_max"], s["alpha"], s["G"], s["quadrupole"], self.periodic, self.box,
+                  s["split"], s["rs"], s["rcut"], s["table"], s["du"], acc, pot, ninter, exports,
+                  nexport)
         return acc, pot, ninter, exports, nexport
 
     def accelerations(self, local_index, target_soft, *, aold, criterion=0, theta=0.5,

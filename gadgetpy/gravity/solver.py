@@ -12,7 +12,7 @@ import numpy as np
 from ..errors import ParameterError
 from ..tree.octree import Tree, sort_order
 from .softening import KERNEL_SUPPORT
-from .tree import node_moments, split_table, tree_walk
+from .tree import node_moments, pack_nodes, split_table, tree_walk
 
 LEAF_SIZE = 8
 
@@ -50,6 +50,10 @@ class TreeGravity:
         t = self.tree
         self.nmass, self.ncom, self.nS, self.nhmax = node_moments(
             t.nnodes, t.start, t.count, t.next, t.leaf, self.pos, self.mass, self.soft)
+        self.nodei, self.nodef = pack_nodes(t.start, t.count, t.next, t.leaf,
+                                            np.full(t.nnodes, -1, np.int64), t.center, t.half,
+                                            t.bmin, t.bmax, self.nmass, self.ncom, self.nS,
+                                            self.nhmax)
         self.periodic = periodic
         self.box = float(box)
         # tree index of each source (to skip self-interaction of targets that are sources)
@@ -79,10 +83,8 @@ class TreeGravity:
                   np.ascontiguousarray(target_soft[order], dtype=np.float64),
                   np.ascontiguousarray(aold[order]),
                   np.ascontiguousarray(tself[order], dtype=np.int64), np.zeros(m, np.int64),
-                  np.full(m, t.nnodes, np.int64), t.nnodes, t.start, t.count,
-                  t.next, t.leaf, t.center, t.half, t.bmin, t.bmax, self.nmass, self.ncom,
-                  self.nS, self.nhmax, np.full(t.nnodes, -1, np.int64), self.pos, self.mass,
-                  self.soft, int(criterion), float(theta), float(theta_max), float(alpha),
+                  np.full(m, t.nnodes, np.int64), self.nodei, self.nodef, self.pos,
+                  self.mass, self.soft, int(criterion), float(theta), float(theta_max), float(alpha),
                   float(G), bool(quadrupole), self.periodic, self.box, split, float(rs),
                   float(rcut * rs), table, du, acc_o, pot_o, ninter_o,
                   np.zeros((m, 1), np.int64), nexport)

@@ -37,6 +37,49 @@ from .softening import softened_force_factor, softened_potential_factor
 SPLIT_TABLE_SIZE = 4096
 
 
+@nb.njit(cache=True, inline="always")
+def combine_children(k, nxt, m, com, S, hmax):
+    """Moments of node k from those of its children (in key order): mass, centre of mass,
+    second moments about it (parallel-axis theorem) and largest softening."""
+    mk = 0.0
+    cx = 0.0
+    cy = 0.0
+    cz = 0.0
+    hk = 0.0
+    c = k + 1
+    while c < nxt[k]:
+        mk += m[c]
+        cx += m[c] * com[c, 0]
+        cy += m[c] * com[c, 1]
+        cz += m[c] * com[c, 2]
+        hk = max(hk, hmax[c])
+        c = nxt[c]
+    if mk > 0:
+        cx /= mk
+        cy /= mk
+        cz /= mk
+    for q in range(6):
+        S[k, q] = 0.0
+    c = k + 1
+    while c < nxt[k]:
+        dx = com[c, 0] - cx
+        dy = com[c, 1] - cy
+        dz = com[c, 2] - cz
+        mc = m[c]
+        S[k, 0] += S[c, 0] + mc * dx * dx
+        S[k, 1] += S[c, 1] + mc * dy * dy
+        S[k, 2] += S[c, 2] + mc * dz * dz
+        S[k, 3] += S[c, 3] + mc * dx * dy
+        S[k, 4] += S[c, 4] + mc * dx * dz
+        S[k, 5] += S[c, 5] + mc * dy * dz
+        c = nxt[c]
+    m[k] = mk
+    com[k, 0] = cx
+    com[k, 1] = cy
+    com[k, 2] = cz
+    hmax[k] = hk
+
+
 @nb.njit(cache=True)
 def node_moments(nnodes, start, count, nxt, leaf, pos, mass, soft):
     """Mass, centre of mass, second moments about it and largest softening per node."""
@@ -45,65 +88,36 @@ def node_moments(nnodes, start, count, nxt, leaf, pos, mass, soft):
     S = np.zeros((nnodes, 6))  # xx, yy, zz, xy, xz, yz
     hmax = np.zeros(nnodes)
     for k in range(nnodes - 1, -1, -1):
-        if leaf[k]:
-            mk = 0.0
-            cx = 0.0
-            cy = 0.0
-            cz = 0.0
-            hk = 0.0
-            for i in range(start[k], start[k] + count[k]):
-                mi = mass[i]
-                mk += mi
-                cx += mi * pos[i, 0]
-                cy += mi * pos[i, 1]
-                cz += mi * pos[i, 2]
-                hk = max(hk, soft[i])
-            if mk > 0:
-                cx /= mk
-                cy /= mk
-                cz /= mk
-            for i in range(start[k], start[k] + count[k]):
-                mi = mass[i]
-                dx = pos[i, 0] - cx
-                dy = pos[i, 1] - cy
-                dz = pos[i, 2] - cz
-                S[k, 0] += mi * dx * dx
-                S[k, 1] += mi * dy * dy
-                S[k, 2] += mi * dz * dz
-                S[k, 3] += mi * dx * dy
-                S[k, 4] += mi * dx * dz
-                S[k, 5] += mi * dy * dz
-        else:
-            mk = 0.0
-            cx = 0.0
-            cy = 0.0
-            cz = 0.0
-            hk = 0.0
-            c = k + 1
-            while c < nxt[k]:
-                mk += m[c]
-                cx += m[c] * com[c, 0]
-                cy += m[c] * com[c, 1]
-                cz += m[c] * com[c, 2]
-                hk = max(hk, hmax[c])
-                c = nxt[c]
-            if mk > 0:
-                cx /= mk
-                cy /= mk
-                cz /= mk
-            c = k + 1
-            while c < nxt[k]:
-                dx = com[c, 0] - cx
-                dy = com[c, 1] - cy
-                dz = com[c, 2] - cz
-                mc = m[c]
-                S[k, 0] += S[c, 0] + mc * dx * dx
-                S[k, 1] += S[c, 1] + mc * dy * dy
-                S[k, 2] += S[c, 2] + mc * dz * dz
-                S[k, 3] += S[c, 3] + mc * dx * dy
-                S[k, 4] += S[c, 4] + mc * dx * dz
-                S[k, 5] += S[c, 5] + mc * dy * dz
-                c = nxt[c]
+        if not leaf[k]:
+            combine_children(k, nxt, m, com, S, hmax)
+            continue
+        mk = 0.0
+        cx = 0.0
+        cy = 0.0
+        cz = 0.0
+        hk = 0.0
+        for i in range(start[k], start[k] + count[k]):
+            mi = mass[i]
+            mk += mi
+            cx += mi * pos[i, 0]
+            cy += mi * pos[i, 1]
+            cz += mi * pos[i, 2]
+            hk = max(hk, soft[i])
+        if mk > 0:
+            cx /= mk
+            cy /= mk
+            cz /= mk
+        for i in range(start[k], start[k] + count[k]):
+            mi = mass[i]
+            dx = pos[i, 0] - cx
+            dy = pos[i, 1] - cy
+            dz = pos[i, 2] - cz
+            S[k, 0] += mi * dx * dx
+            S[k, 1] += mi * dy * dy
+            S[k, 2] += mi * dz * dz
+            S[k, 3] += mi * dx * dy
+            S[k, 4] += mi * dx * dz
+            S[k, 5] += mi * dy * dz
         m[k] = mk
         com[k, 0] = cx
         com[k, 1] = cy
@@ -141,9 +155,37 @@ def _split_factors(s, inv2rs, table, du):
             g * table[i, 2] + f * table[i + 1, 2], g * table[i, 3] + f * table[i + 1, 3])
 
 
+# the columns of the node records of pack_nodes
+NI_NEXT, NI_START, NI_COUNT, NI_OWNER = 0, 1, 2, 3
+NF_COM, NF_MASS, NF_HALF, NF_HMAX, NF_CENTER, NF_BMIN, NF_BMAX, NF_S = 0, 3, 4, 5, 6, 9, 12, 15
+NODE_FLOATS = 24  # 21 used; three 64-byte cache lines per node
+
+
+def pack_nodes(start, count, nxt, leaf, owner, center, half, bmin, bmax, nmass, ncom, nS,
+               nhmax):
+    """The node records the walk reads: integers (next, first particle, particle count
+    or -1 for an internal node, owning rank or -1) and floats (centre of mass, mass,
+    half side, largest softening, geometric centre, tight bounds, second moments)."""
+    nn = len(start)
+    nodei = np.empty((nn, 4), np.int64)
+    nodei[:, NI_NEXT] = nxt
+    nodei[:, NI_START] = start
+    nodei[:, NI_COUNT] = np.where(leaf, count, -1)
+    nodei[:, NI_OWNER] = owner
+    nodef = np.zeros((nn, NODE_FLOATS))
+    nodef[:, NF_COM:NF_COM + 3] = ncom
+    nodef[:, NF_MASS] = nmass
+    nodef[:, NF_HALF] = half
+    nodef[:, NF_HMAX] = nhmax
+    nodef[:, NF_CENTER:NF_CENTER + 3] = center
+    nodef[:, NF_BMIN:NF_BMIN + 3] = bmin
+    nodef[:, NF_BMAX:NF_BMAX + 3] = bmax
+    nodef[:, NF_S:NF_S + 6] = nS
+    return nodei, nodef
+
+
 @nb.njit(cache=True, parallel=True, fastmath=True)
-def tree_walk(tpos, tsoft, taold, tself, tfirst, tlast, nnodes, start, count, nxt, leaf,
-              center, half, bmin, bmax, nmass, ncom, nS, nhmax, owner, spos, smass, ssoft,
+def tree_walk(tpos, tsoft, taold, tself, tfirst, tlast, nodei, nodef, spos, smass, ssoft,
               criterion, theta, theta_max, alpha, G, quadrupole, periodic, box, split, rs,
               rcut, table, du, acc, pot, ninter, exports, nexport):
     """Accelerations and potentials at the targets ``tpos`` from the tree's particles.
@@ -152,7 +194,7 @@ def tree_walk(tpos, tsoft, taold, tself, tfirst, tlast, nnodes, start, count, nx
     Target i walks the nodes ``tfirst[i] <= k < tlast[i]`` (the whole tree, or one
     subtree when another rank asked for it). ``criterion`` 0: geometric with ``theta``;
     1: relative with ``alpha`` and ``|a_old| = taold``, guarded by ``theta_max``.
-    A node with ``owner[k] >= 0`` stands for another rank's subtree (its multipoles
+    A node with an owner ``>= 0`` stands for another rank's subtree (its multipoles
     only): where it would have to be opened, its index is recorded in ``exports[i]``
     (``nexport[i]`` of them; -1 if the buffer was too small) for that rank to walk.
     """
@@ -182,8 +224,8 @@ def tree_walk(tpos, tsoft, taold, tself, tfirst, tlast, nnodes, start, count, nx
                 d2 = 0.0
                 for d in range(3):
                     p = x if d == 0 else (y if d == 1 else z)
-                    c = 0.5 * (bmin[k, d] + bmax[k, d])
-                    hw = 0.5 * (bmax[k, d] - bmin[k, d])
+                    c = 0.5 * (nodef[k, NF_BMIN + d] + nodef[k, NF_BMAX + d])
+                    hw = 0.5 * (nodef[k, NF_BMAX + d] - nodef[k, NF_BMIN + d])
                     sd = abs(p - c)
                     if periodic and sd > half_box:
                         sd = box - sd
@@ -191,19 +233,19 @@ def tree_walk(tpos, tsoft, taold, tself, tfirst, tlast, nnodes, start, count, nx
                     if sd > 0.0:
                         d2 += sd * sd
                 if d2 > rcut2:
-                    k = nxt[k]
+                    k = nodei[k, NI_NEXT]
                     continue
-            if leaf[k]:
-                if owner[k] >= 0:  # another rank's leaf: always summed directly, there
+            if nodei[k, NI_COUNT] >= 0:
+                if nodei[k, NI_OWNER] >= 0:  # another rank's leaf: summed directly, there
                     if nexp >= 0:
                         if nexp < exports.shape[1]:
                             exports[i, nexp] = k
                             nexp += 1
                         else:
                             nexp = -1  # overflow: the caller walks this target again
-                    k = nxt[k]
+                    k = nodei[k, NI_NEXT]
                     continue
-                for j in range(start[k], start[k] + count[k]):
+                for j in range(nodei[k, NI_START], nodei[k, NI_START] + nodei[k, NI_COUNT]):
                     if j == me:
                         continue
                     dx = spos[j, 0] - x
@@ -239,11 +281,11 @@ def tree_walk(tpos, tsoft, taold, tself, tfirst, tlast, nnodes, start, count, nx
                     az += mj * fac * dz
                     ph += mj * wp
                     nint += 1
-                k = nxt[k]
+                k = nodei[k, NI_NEXT]
                 continue
-            dx = ncom[k, 0] - x
-            dy = ncom[k, 1] - y
-            dz = ncom[k, 2] - z
+            dx = nodef[k, NF_COM] - x
+            dy = nodef[k, NF_COM + 1] - y
+            dz = nodef[k, NF_COM + 2] - z
             if periodic:
                 if dx > half_box:
                     dx -= box
@@ -258,21 +300,21 @@ def tree_walk(tpos, tsoft, taold, tself, tfirst, tlast, nnodes, start, count, nx
                 elif dz < -half_box:
                     dz += box
             r2 = dx * dx + dy * dy + dz * dz
-            l = 2.0 * half[k]
+            l = 2.0 * nodef[k, NF_HALF]
             l2 = l * l
-            mk = nmass[k]
+            mk = nodef[k, NF_MASS]
             if criterion == 0:
                 opn = l2 > theta2 * r2
             else:
                 opn = G * mk * l2 > aold * r2 * r2 or l2 > thetamax2 * r2
             if not opn:
-                hk = max(hi, nhmax[k])
+                hk = max(hi, nodef[k, NF_HMAX])
                 if r2 < hk * hk:
                     opn = True
             if not opn:
-                ex = center[k, 0] - x
-                ey = center[k, 1] - y
-                ez = center[k, 2] - z
+                ex = nodef[k, NF_CENTER] - x
+                ey = nodef[k, NF_CENTER + 1] - y
+                ez = nodef[k, NF_CENTER + 2] - z
                 if periodic:
                     if ex > half_box:
                         ex -= box
@@ -290,14 +332,14 @@ def tree_walk(tpos, tsoft, taold, tself, tfirst, tlast, nnodes, start, count, nx
                 if abs(ex) < lim and abs(ey) < lim and abs(ez) < lim:
                     opn = True
             if opn:
-                if owner[k] >= 0:  # another rank's subtree: it will do this part
+                if nodei[k, NI_OWNER] >= 0:  # another rank's subtree: it will do this part
                     if nexp >= 0:
                         if nexp < exports.shape[1]:
                             exports[i, nexp] = k
                             nexp += 1
                         else:
                             nexp = -1  # overflow: the caller walks this target again
-                    k = nxt[k]
+                    k = nodei[k, NI_NEXT]
                     continue
                 k += 1
                 continue
@@ -325,12 +367,12 @@ def tree_walk(tpos, tsoft, taold, tself, tfirst, tlast, nnodes, start, count, nx
                 sx = -dx
                 sy = -dy
                 sz = -dz
-                Sxx = nS[k, 0]
-                Syy = nS[k, 1]
-                Szz = nS[k, 2]
-                Sxy = nS[k, 3]
-                Sxz = nS[k, 4]
-                Syz = nS[k, 5]
+                Sxx = nodef[k, NF_S + 0]
+                Syy = nodef[k, NF_S + 1]
+                Szz = nodef[k, NF_S + 2]
+                Sxy = nodef[k, NF_S + 3]
+                Sxz = nodef[k, NF_S + 4]
+                Syz = nodef[k, NF_S + 5]
                 trS = Sxx + Syy + Szz
                 qx = Sxx * sx + Sxy * sy + Sxz * sz
                 qy = Sxy * sx + Syy * sy + Syz * sz
@@ -341,7 +383,7 @@ def tree_walk(tpos, tsoft, taold, tself, tfirst, tlast, nnodes, start, count, nx
                 az += 0.5 * (d2 * (2.0 * qz + trS * sz) + d3 * sqs * sz)
                 ph -= 0.5 * (trS * d1 + sqs * d2)
             nint += 1
-            k = nxt[k]
+            k = nodei[k, NI_NEXT]
         acc[i, 0] = G * ax
         acc[i, 1] = G * ay
         acc[i, 2] = G * az
