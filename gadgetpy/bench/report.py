@@ -330,6 +330,18 @@ def _intro(results, path):
         "squares where they exist; the red horizontal line in the gravity plots is a 1% "
         "force error.",
     ]
+    load = {}
+    for sw in results["sweeps"].values():
+        for r in sw["rows"]:
+            if _ok(r.get("other_cores")):
+                load.setdefault(sw["group"], []).append(r["other_cores"])
+    if load:
+        lines.append("- load of other processes while points were timed (column "
+                     "`other_cores`, median / largest, in cores): "
+                     + "; ".join(f"{g} {sorted(v)[len(v) // 2]:.2f} / {max(v):.2f}"
+                                 for g, v in load.items())
+                     + " (a sweep run with `--shared-cores 1` shares the machine with "
+                       "another single-threaded sweep, one per core)")
     for n in results.get("notes", []):
         lines.append(f"- note: {n}")
     return "\n".join(lines) + "\n"
@@ -431,6 +443,46 @@ def _combined_status(sw, title, names):
     return out
 
 
+#: why a schema default that a sweep finds off its front is kept (shown with the verdict)
+KEEP_DEFAULT = {
+    "ErrTolForceAcc": (
+        "where it is off the front the PM mesh sets the error floor (the p99 error stops "
+        "falling with the criterion) and the tree costs differ by less than the timing "
+        "noise; where the tree alone sets the error (the isolated scenes) it is on the "
+        "front, and the TreePM floor is lowered by PMGRID, not by the tree criterion"),
+    "ErrTolTheta": (
+        "the geometric criterion is used for the first force evaluation only (the relative "
+        "criterion needs |a_old|); off the front only at the PM error floor, see "
+        "ErrTolForceAcc"),
+    "MultipoleOrder": (
+        "off the front only at the PM error floor, see ErrTolForceAcc; in every scene "
+        "where the tree sets the error, quadrupoles reduce it at equal criterion for a "
+        "few per cent more time"),
+    "ASMTH": (
+        "1.25 (GADGET's value) is on the front in the cosmological snapshot, the case "
+        "TreePM is for; the clumpy box of parameterfiles/treepm_box.yml prefers a shorter "
+        "split, which costs accuracy in the cosmological one"),
+    "ArtBulkViscConst": (
+        "no single value is better in every judgement: a weaker viscosity sharpens the "
+        "Sod tube and lowers the point explosion's energy error but lets the blast's "
+        "density profile ring (its L1(ρ) doubles at 0.25), and 1 gives the smallest Sedov "
+        "L1(ρ); 1 is also GADGET's standard value, with which its anchors were measured"),
+    "SPHFormulation/SPHSymmetrization": (
+        "the fully conservative entropy formulation (Springel & Hernquist 2002) conserves "
+        "entropy exactly in adiabatic flow whatever the smoothing lengths do, which the "
+        "cosmological runs rely on and these two shock problems do not test. With the "
+        "same symmetrisation the two formulations give the same L1(ρ) here to about 1%; "
+        "the energy formulation's smaller energy error in the point explosion comes "
+        "with integrating u, whose entropy is not conserved in smooth flow when the "
+        "smoothing lengths change. It is also DESIGN.md's contract"),
+    "ErrTolIntAccuracy": (
+        "the Plummer sphere's energy drift is not monotonic in the criterion (see the "
+        "table), i.e. one realisation over 10 dynamical times does not rank the values; "
+        "in the Evrard collapse the drift does not grow as the criterion tightens "
+        "(flat down to 0.025, then falling) and 0.025 is on the front"),
+}
+
+
 def _default_verdicts(results):
     """One line per knob: keep the default, or change it to what."""
     from .accuracy import SWEEPS
@@ -466,13 +518,18 @@ def _default_verdicts(results):
                      f"{_val(best[0])}{' (' + best[1] + ')' if best[1] else ''} is as accurate "
                      f"and cheaper, or more accurate at no more cost, there"
                      + (f"; but it is worse elsewhere ({worse})" if worse else
-                        "; and not worse in the other scenes") + ".")
+                        "; and not worse in the other scenes") + "." + _keep(knob))
         else:
             L.append(f"- **{knob} = {_val(d['value'])}** is off the front in {where}, "
-                     "by different values in different scenes (see the table).")
+                     "by different values in different scenes (see the table)." + _keep(knob))
     if not L:
         return ""
     return "Per knob:\n\n" + "\n".join(L) + "\n"
+
+
+def _keep(knob):
+    why = KEEP_DEFAULT.get(knob)
+    return f" The default stays: {why}." if why else " The default should change."
 
 
 def _worse_elsewhere(sweep, key, st):
@@ -891,8 +948,7 @@ def _front_why(gc):
                  + "; ".join(f"ErrTolForceAcc {b['value']:g} cost {b['us_per_particle']:g} "
                              f"µs against {a['us_per_particle']:g} µs at the looser "
                              f"{a['value']:g}" for a, b in dips)
-                 + ", so its front drops to its tighter point's cost and the ratio peaks at "
-                   "that point's error. ")
+                 + ", which lowers its front around that point. ")
     if ns:
         L.append(f"gadgetpy walks the tree once per particle (numba, one thread) at "
                  f"{min(ns):.1f}–{max(ns):.1f} ns per particle-node interaction over the whole "
@@ -913,12 +969,16 @@ def _front_why(gc):
     for err, e, a, b in above:
         m = envelope_cost(ours, e, err, cost="us_min")
         if m is not None:
-            fast.append(f"{PRIMARY_LABEL.get(err, err)} {_g(e)}: {m / b:.2f}x")
+            fast.append(m / b)
+    spread = [r["us_per_particle"] / r["us_min"] - 1 for r in ours
+              if _ok(r.get("us_min")) and r["us_min"] > 0]
     if fast:
-        L.append("Taking each point's fastest repeat instead of the median, the same "
-                 "comparison gives " + ", ".join(fast) + " of GADGET-4's cost. ")
-    L.append(f"Elsewhere the like-for-like fronts agree to within the timing noise{noise}, "
-             "and gadgetpy's default quadrupoles buy the same accuracy for less.\n")
+        L.append(f"Part of the gap is the timing noise of this run: the median repeat of a "
+                 f"point lies {100 * sorted(spread)[len(spread) // 2]:.0f}% above its fastest "
+                 f"(median over the points), and with each point's fastest repeat the same "
+                 f"comparison gives {min(fast):.2f}–{max(fast):.2f}x GADGET-4's cost at the "
+                 f"error levels above (GADGET-4's figures are single measurements).")
+    L.append("\n")
     return "".join(L)
 
 
