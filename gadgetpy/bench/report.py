@@ -608,10 +608,14 @@ def _recommendations(results):
          + " in *every* gravity scene (in the periodic scenes, where the mesh sets a floor, "
          "below the target or 1.1x the smallest p99 any tree setting reaches; cost: "
          "geometric mean over the scenes relative to the defaults); TreePM knobs — the "
-         "cheapest value below the same targets in each periodic scene; hydro — the cheapest value whose Sod and Sedov L1(ρ) and point-explosion "
-         "energy error are all within "
+         "cheapest value below the same targets in each periodic scene; hydro — a value's "
+         "score is the largest of its Sod L1(ρ), Sedov L1(ρ) and point-explosion energy "
+         "error, each relative to the best value measured (the formulation sweep: the two "
+         "L1(ρ) only, since an energy formulation conserves energy by construction and an "
+         "entropy formulation entropy), and the recommendation is the cheapest value whose "
+         "score is within "
          + ", ".join(f"{v:g}x ({k})" for k, v in HYDRO_FACTORS.items())
-         + " of the best value measured; time integration — the cheapest value whose "
+         + " of the best score; time integration — the cheapest value whose "
          "energy drift is below "
          + ", ".join(f"{v:.1%} ({k})" for k, v in DRIFT_TARGETS.items())
          + " in every scene of the sweep.\n"]
@@ -681,7 +685,9 @@ def _hydro_rec(results, n):
     s = results["sweeps"].get(n)
     if not s:
         return None
-    metrics = [("sod", "L1_rho"), ("sedov", "L1_rho"), ("sedov", "energy_err")]
+    metrics = [("sod", "L1_rho"), ("sedov", "L1_rho")]
+    if n != "hydro_formulation":
+        metrics.append(("sedov", "energy_err"))
     values = list(dict.fromkeys(r["value"] for r in s["rows"]))
     table = {}
     for v in values:
@@ -708,12 +714,9 @@ def _hydro_rec(results, n):
 
     row = [f"{s['knob']} (Sod + Sedov)"]
     for b in BUDGETS:
-        f = HYDRO_FACTORS[b]
-        ok = [v for v in values if score(v) <= f * (1 + 1e-9)]
-        if b == "convergence study" or not ok:
-            v = min(values, key=lambda v: (score(v), cost(v)))
-        else:
-            v = min(ok, key=cost)
+        top = min(score(v) for v in values)
+        ok = [v for v in values if score(v) <= HYDRO_FACTORS[b] * top * (1 + 1e-9)]
+        v = min(ok, key=lambda v: (cost(v), score(v)))
         row.append(f"{_val(v)} (errors ≤ {score(v):.2f}x the best, {cost(v):.0f} s)")
     return row
 
