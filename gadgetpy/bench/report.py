@@ -964,10 +964,6 @@ def _front_why(gc):
                    "lists shared by a group of neighbouring targets, as in GADGET-4's "
                    "and SWIFT's grouped walks, would cut node visits and are the next "
                    "optimisation). ")
-    spread = [r["us_per_particle"] / r["us_min"] - 1 for r in ours
-              if _ok(r.get("us_min")) and r["us_min"] > 0]
-    noise = (f" (median over the repeats {100 * sorted(spread)[len(spread) // 2]:.0f}% above "
-             "the fastest repeat, per point)") if spread else ""
     fast = []
     for err, e, a, b in above:
         m = envelope_cost(ours, e, err, cost="us_min")
@@ -980,7 +976,7 @@ def _front_why(gc):
                  f"point lies {100 * sorted(spread)[len(spread) // 2]:.0f}% above its fastest "
                  f"(median over the points), and with each point's fastest repeat the same "
                  f"comparison gives {min(fast):.2f}–{max(fast):.2f}x GADGET-4's cost at the "
-                 f"error levels above (GADGET-4's figures are single measurements).")
+                 f"error levels above.")
     L.append("\n")
     return "".join(L)
 
