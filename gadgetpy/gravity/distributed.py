@@ -265,29 +265,27 @@ class DistributedTree:
 
         self.nnodes = nn
         cat = {k: np.concatenate(v) if v else np.zeros(0) for k, v in nodes.items()}
-        self.start = cat["start"].astype(np.int64)
-        self.count = cat["count"].astype(np.int64)
+        start = cat["start"].astype(np.int64)
+        count = cat["count"].astype(np.int64)
         self.next = _subtree_next(cat["parent"].astype(np.int64))
-        self.leaf = cat["leaf"].astype(bool)
+        leaf = cat["leaf"].astype(bool)
         self.owner = cat["owner"].astype(np.int64)
-        self.center = cat["center"].astype(float).reshape(nn, 3)
-        self.half = cat["half"].astype(float)
         preset = cat["preset"].astype(bool)
         self.pos = np.ascontiguousarray(np.concatenate(ppos)) if ppos else np.zeros((0, 3))
         self.mass = np.ascontiguousarray(np.concatenate(pmass)) if pmass else np.zeros(0)
         self.soft = np.ascontiguousarray(np.concatenate(psoft)) if psoft else np.zeros(0)
-        self.nmass, self.ncom, self.nS, self.nhmax = node_moments_preset(
-            nn, self.start, self.count, self.next, self.leaf, self.pos, self.mass, self.soft,
+        nmass, ncom, nS, nhmax = node_moments_preset(
+            nn, start, count, self.next, leaf, self.pos, self.mass, self.soft,
             preset, cat["m"].astype(float), cat["com"].astype(float).reshape(nn, 3),
             cat["S"].astype(float).reshape(nn, 6), cat["h"].astype(float))
-        self.bmin = cat["bmin"].astype(float).reshape(nn, 3)
-        self.bmax = cat["bmax"].astype(float).reshape(nn, 3)
-        bounds_preset(nn, self.start, self.count, self.next, self.leaf, self.pos, preset,
-                      self.bmin, self.bmax)
-        self.nodei, self.nodef = pack_nodes(self.start, self.count, self.next, self.leaf,
-                                            self.owner, self.center, self.half, self.bmin,
-                                            self.bmax, self.nmass, self.ncom, self.nS,
-                                            self.nhmax)
+        bmin = cat["bmin"].astype(float).reshape(nn, 3)
+        bmax = cat["bmax"].astype(float).reshape(nn, 3)
+        bounds_preset(nn, start, count, self.next, leaf, self.pos, preset, bmin, bmax)
+        # the walk reads only these records (next and owner are kept for the exports)
+        self.nodei, self.nodef = pack_nodes(start, count, self.next, leaf, self.owner,
+                                            cat["center"].astype(float).reshape(nn, 3),
+                                            cat["half"].astype(float), bmin, bmax, nmass, ncom,
+                                            nS, nhmax)
         self.self_index = self_index  # by local particle (input order)
         self.piece_cells = np.array(sorted(piece_node), np.int64)
         self.piece_nodes = np.array([piece_node[c] for c in self.piece_cells.tolist()], np.int64)

@@ -48,12 +48,11 @@ class TreeGravity:
         self.soft = np.ascontiguousarray(soft[order])
         self.tree = Tree(self.pos, keys[order], origin, side, LEAF_SIZE, periodic, box)
         t = self.tree
-        self.nmass, self.ncom, self.nS, self.nhmax = node_moments(
-            t.nnodes, t.start, t.count, t.next, t.leaf, self.pos, self.mass, self.soft)
+        moments = node_moments(t.nnodes, t.start, t.count, t.next, t.leaf, self.pos,
+                               self.mass, self.soft)
         self.nodei, self.nodef = pack_nodes(t.start, t.count, t.next, t.leaf,
                                             np.full(t.nnodes, -1, np.int64), t.center, t.half,
-                                            t.bmin, t.bmax, self.nmass, self.ncom, self.nS,
-                                            self.nhmax)
+                                            t.bmin, t.bmax, *moments)
         self.periodic = periodic
         self.box = float(box)
         # tree index of each source (to skip self-interaction of targets that are sources)
@@ -84,8 +83,8 @@ class TreeGravity:
                   np.ascontiguousarray(aold[order]),
                   np.ascontiguousarray(tself[order], dtype=np.int64), np.zeros(m, np.int64),
                   np.full(m, t.nnodes, np.int64), self.nodei, self.nodef, self.pos,
-                  self.mass, self.soft, int(criterion), float(theta), float(theta_max), float(alpha),
-                  float(G), bool(quadrupole), self.periodic, self.box, split, float(rs),
+                  self.mass, self.soft, int(criterion), float(theta), float(theta_max),
+                  float(alpha), float(G), bool(quadrupole), self.periodic, self.box, split, float(rs),
                   float(rcut * rs), table, du, acc_o, pot_o, ninter_o,
                   np.zeros((m, 1), np.int64), nexport)
         acc = np.empty_like(acc_o)
