@@ -26,7 +26,8 @@ import numpy as np
 
 from ..tree.keys import BITS
 from ..tree.octree import Tree
-from .tree import combine_children, node_moments, pack_nodes, split_table, tree_walk
+from .tree import (GROUP_NODE, combine_children, group_of_particles, node_moments, pack_nodes,
+                   walk_groups, walk_settings)
 
 MAX_EXPORTS = 64
 
@@ -119,6 +120,9 @@ class DistributedTree:
         lt = Tree(lpos, keys, cube[0], cube[1], leaf_size, periodic, box, force_level=level)
         lm, lcom, lS, lh = node_moments(lt.nnodes, lt.start, lt.count, lt.next, lt.leaf, lpos,
                                         lmass, lsoft)
+        # the walk group of each local particle (input order): the small node it lies in
+        self.group_of = np.empty(n, np.int64)
+        self.group_of[order] = group_of_particles(lt.start[lt.groups(GROUP_NODE)], n)
         # this rank's level-L cells ("pieces") and their summaries
         pk = np.flatnonzero((lt.level == level) & (lt.count > 0))
         cells = keys[lt.start[pk]] >> shift if pk.size else np.zeros(0, np.int64)
@@ -295,72 +299,38 @@ class DistributedTree:
         self.n_remote = len(remote_cell)
 
     # ------------------------------------------------------------------ walks
-    def _walk(self, tpos, tsoft, aold, tself, tfirst, tlast, settings, max_exports, order=None):
-        """tree_walk of the targets, taken in ``order`` (tree order: neighbouring targets
-        open the same nodes, which keeps the walk in cache; see TreeGravity), results in
-        the targets' order."""
-        if order is not None:
-            res = self._walk(tpos[order], tsoft[order], aold[order], tself[order],
-                             tfirst[order], tlast[order], settings, max_exports)
-            out = []
-            for a in res:
-                b = np.empty_like(a)
-                b[order] = a
-                out.append(b)
-            return tuple(out)
-        m = tpos.shape[0]
-        acc = np.zeros((m, 3))
-        pot = np.zeros(m)
-        ninter = np.zeros(m, np.int64)
-        exports = np.zeros((m, max(max_exports, 1)), np.int64)
-        nexport = np.zeros(m, np.int64)
-        s = settings
-        tree_walk(np.ascontiguousarray(tpos, dtype=np.float64),
-                  np.ascontiguousarray(tsoft, dtype=np.float64),
-                  np.ascontiguousarray(aold, dtype=np.float64),
-                  np.ascontiguousarray(tself, dtype=np.int64), tfirst, tlast, self.nodei,
-                  self.nodef, self.pos, self.mass, self.soft, s["criterion"], s["theta"],
-                  s["theta_max"], s["alpha"], s["G"], s["quadrupole"], self.periodic, self.box,
-                  s["split"], s["rs"], s["rcut"], s["table"], s["du"], acc, pot, ninter, exports,
-                  nexport)
-        return acc, pot, ninter, exports, nexport
-
     def accelerations(self, local_index, target_soft, *, aold, criterion=0, theta=0.5,
                       theta_max=1.0, alpha=0.005, G=1.0, quadrupole=True, rs=0.0, rcut=4.5,
                       positions=None):
         """(acc, pot, interactions) of the local particles ``local_index`` (collective)."""
         comm = self.comm
-        split = rs > 0
-        table, du = split_table(0.5 * rcut * 1.05) if split else (np.zeros((2, 4)), 1.0)
-        settings = dict(criterion=int(criterion), theta=float(theta), theta_max=float(theta_max),
-                        alpha=float(alpha), G=float(G), quadrupole=bool(quadrupole),
-                        split=split, rs=float(rs), rcut=float(rcut * rs), table=table, du=du)
+        settings = walk_settings(criterion, theta, theta_max, alpha, G, quadrupole, rs, rcut)
         tself = self.self_index[local_index]
+        group = self.group_of[local_index]
         tpos = positions
         m = len(local_index)
         first = np.zeros(m, np.int64)
-        last = np.full(m, self.nnodes, np.int64)
-        acc, pot, ninter, exports, nexport = self._walk(
-            tpos, target_soft, aold, tself, first, last, settings, MAX_EXPORTS,
-            order=np.argsort(tself, kind="stable"))
+        acc, pot, ninter, exports, nexport = walk_groups(
+            self, tpos, target_soft, aold, tself, first, group, settings, MAX_EXPORTS)
         ok = nexport >= 0
         rows = np.repeat(np.flatnonzero(ok), nexport[ok])
         cols = _ranks_within(nexport[ok])
         nodes_req = exports[rows, cols]
         over = np.flatnonzero(~ok)
         if over.size:  # more remote cells than the buffer holds: walk those again
-            a2, p2, n2, e2, x2 = self._walk(tpos[over], target_soft[over], aold[over],
-                                            tself[over], first[over], last[over], settings,
-                                            max(self.n_remote, 1))
+            a2, p2, n2, e2, x2 = walk_groups(self, tpos[over], target_soft[over], aold[over],
+                                             tself[over], first[over], group[over], settings,
+                                             max(self.n_remote, 1))
             acc[over], pot[over], ninter[over] = a2, p2, n2
             r2 = np.repeat(np.arange(over.size), x2)
             c2 = _ranks_within(x2)
             rows = np.concatenate([rows, over[r2]])
             nodes_req = np.concatenate([nodes_req, e2[r2, c2]])
-        # export requests: (target, remote cell) to the cell's owner
+        # export requests: (target, remote cell) to the cell's owner, in tree order (the
+        # owner walks neighbouring requests for the same cell together)
         dest = self.owner[nodes_req]
         cells = self.remote_cell[nodes_req]
-        o = np.argsort(dest, kind="stable")
+        o = np.lexsort((tself[rows], dest))
         rows, dest, cells = rows[o], dest[o], cells[o]
         counts = np.bincount(dest, minlength=comm.size).astype(np.int64)
         req = np.zeros((rows.size, 6))
@@ -373,10 +343,9 @@ class DistributedTree:
         if got.shape[0]:
             gcells = np.ascontiguousarray(got[:, 5]).view(np.int64)
             kfirst = self.piece_nodes[np.searchsorted(self.piece_cells, gcells)]
-            klast = self.next[kfirst]
-            a3, p3, n3, _, _ = self._walk(got[:, :3], got[:, 3], got[:, 4],
-                                          np.full(got.shape[0], -1, np.int64), kfirst, klast,
-                                          settings, 1, order=np.argsort(kfirst, kind="stable"))
+            a3, p3, n3, _, _ = walk_groups(self, got[:, :3], got[:, 3], got[:, 4],
+                                           np.full(got.shape[0], -1, np.int64), kfirst, kfirst,
+                                           settings)
             res = np.concatenate([a3, p3[:, None], n3[:, None].astype(np.float64)], axis=1)
         else:
             res = np.zeros((0, 5))

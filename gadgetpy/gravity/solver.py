@@ -12,7 +12,8 @@ import numpy as np
 from ..errors import ParameterError
 from ..tree.octree import Tree, sort_order
 from .softening import KERNEL_SUPPORT
-from .tree import node_moments, pack_nodes, split_table, tree_walk
+from .tree import (GROUP_NODE, GROUP_SIZE, group_of_particles, node_moments, pack_nodes, walk_groups,
+                   walk_settings)
 
 LEAF_SIZE = 8
 
@@ -58,41 +59,26 @@ class TreeGravity:
         # tree index of each source (to skip self-interaction of targets that are sources)
         self.index_of = np.empty_like(order)
         self.index_of[order] = np.arange(order.size)
+        # the walk group of each source: the small tree node it lies in
+        self.group_of = group_of_particles(t.start[t.groups(GROUP_NODE)], order.size)
 
     def accelerations(self, targets, target_soft, *, target_index=None, aold=None,
                       criterion=0, theta=0.5, theta_max=1.0, alpha=0.005, G=1.0,
                       quadrupole=True, rs=0.0, rcut=4.5):
         """(acc, pot, interactions) at ``targets``; ``target_index`` are source indices
-        of the targets (so that they skip themselves), ``rs`` > 0 the TreePM split."""
-        t = self.tree
+        of the targets (so that they skip themselves, and walk with their neighbours in
+        the tree), ``rs`` > 0 the TreePM split."""
         m = targets.shape[0]
-        tself = (self.index_of[target_index] if target_index is not None
-                 else np.full(m, -1, np.int64))
+        if target_index is not None:
+            tself = self.index_of[target_index]
+            group = self.group_of[tself]
+        else:  # targets that are not sources: in groups as they come
+            tself = np.full(m, -1, np.int64)
+            group = np.arange(m) // GROUP_SIZE
         aold = np.zeros(m) if aold is None else np.asarray(aold, dtype=np.float64)
-        # walk the targets in tree order: neighbouring targets then open the same nodes,
-        # which keeps the walk in cache (a factor ~2 at N = 1e5)
-        order = np.argsort(tself, kind="stable") if target_index is not None else np.arange(m)
-        split = rs > 0
-        table, du = split_table(0.5 * rcut * 1.05) if split else (np.zeros((2, 4)), 1.0)
-        acc_o = np.zeros((m, 3))
-        pot_o = np.zeros(m)
-        ninter_o = np.zeros(m, np.int64)
-        nexport = np.zeros(m, np.int64)
-        tree_walk(np.ascontiguousarray(targets[order], dtype=np.float64),
-                  np.ascontiguousarray(target_soft[order], dtype=np.float64),
-                  np.ascontiguousarray(aold[order]),
-                  np.ascontiguousarray(tself[order], dtype=np.int64), np.zeros(m, np.int64),
-                  np.full(m, t.nnodes, np.int64), self.nodei, self.nodef, self.pos,
-                  self.mass, self.soft, int(criterion), float(theta), float(theta_max),
-                  float(alpha), float(G), bool(quadrupole), self.periodic, self.box, split, float(rs),
-                  float(rcut * rs), table, du, acc_o, pot_o, ninter_o,
-                  np.zeros((m, 1), np.int64), nexport)
-        acc = np.empty_like(acc_o)
-        pot = np.empty_like(pot_o)
-        ninter = np.empty_like(ninter_o)
-        acc[order] = acc_o
-        pot[order] = pot_o
-        ninter[order] = ninter_o
+        settings = walk_settings(criterion, theta, theta_max, alpha, G, quadrupole, rs, rcut)
+        acc, pot, ninter, _, _ = walk_groups(self, targets, target_soft, aold, tself,
+                                             np.zeros(m, np.int64), group, settings)
         return acc, pot, ninter
 
 

@@ -1,7 +1,8 @@
 """Barnes–Hut tree gravity with monopole and quadrupole moments (GADGET-style).
 
-Each target walks the shared oct-tree (:mod:`gadgetpy.tree.octree`) without a
-stack. A node is used as a whole unless the opening criterion asks to open it:
+Each target uses the nodes of the shared oct-tree (:mod:`gadgetpy.tree.octree`) that
+its own stackless walk would use: a node is used as a whole unless the opening
+criterion asks to open it for this target:
 
 - geometric (TypeOfOpeningCriterion 0): open if l > theta r;
 - relative (1, GADGET-2 eq. 18): open if G M l^2 > alpha |a_old| r^4, and in any case
@@ -23,6 +24,12 @@ S_jk = sum m x_j x_k (about c) is written for a general radial kernel g(s)
     a   =  G [M D1 s + 1/2 (D2 (2 S.s + tr S s) + D3 (s.S.s) s)]
 
 with D1 = g'/s, D2 = D1'/s, D3 = D2'/s, tabulated for the split kernel.
+
+The walk is shared by groups of neighbouring targets (:func:`tree_walk`): what a
+group's bounding box settles for all its targets is settled once, the rest by its
+halves and finally by each target, so the forces are those of the per-target walk
+(same nodes, same particles; only the order of the sums differs) at a fraction of its
+cost, and the interaction lists are summed on SIMD lanes.
 """
 
 from __future__ import annotations
@@ -160,6 +167,17 @@ NI_NEXT, NI_START, NI_COUNT, NI_OWNER = 0, 1, 2, 3
 NF_COM, NF_MASS, NF_HALF, NF_HMAX, NF_CENTER, NF_BMIN, NF_BMAX, NF_S = 0, 3, 4, 5, 6, 9, 12, 15
 NODE_FLOATS = 24  # 21 used; three 64-byte cache lines per node
 
+# Targets walk the tree in groups of up to GROUP_SIZE neighbours (pieces of a node of
+# at most GROUP_NODE particles): the group settles once what it can settle for all its
+# targets; see tree_walk.
+GROUP_SIZE = 64
+GROUP_NODE = 128
+# Safety margins of the group's decisions (relative, and absolute in units of the largest
+# coordinate): they make sure a decision taken for the group's bounding box is the one
+# each target would take, whatever the rounding of its own distances.
+GROUP_MARGIN = 1e-9
+GROUP_PAD = 1e-12
+
 
 def pack_nodes(start, count, nxt, leaf, owner, center, half, bmin, bmax, nmass, ncom, nS,
                nhmax):
@@ -184,212 +202,557 @@ def pack_nodes(start, count, nxt, leaf, owner, center, half, bmin, bmax, nmass, 
     return nodei, nodef
 
 
-@nb.njit(cache=True, parallel=True, fastmath=True)
-def tree_walk(tpos, tsoft, taold, tself, tfirst, tlast, nodei, nodef, spos, smass, ssoft,
-              criterion, theta, theta_max, alpha, G, quadrupole, periodic, box, split, rs,
-              rcut, table, du, acc, pot, ninter, exports, nexport):
+@nb.njit(cache=True, inline="always")
+def _nearest(d, periodic, half_box, box):
+    """The nearest periodic image of a coordinate difference."""
+    if periodic:
+        if d > half_box:
+            return d - box
+        if d < -half_box:
+            return d + box
+    return d
+
+
+@nb.njit(cache=True, inline="always", fastmath=True, error_model="numpy")
+def _particle_force(dx, dy, dz, r2, h, mj, split, inv2rs, table, du):
+    """(a / G, phi / G) at a target from a particle at (dx, dy, dz) from it, spline
+    softened with support h, times the short-range factors of the TreePM split."""
+    r = math.sqrt(r2)
+    fac = mj * softened_force_factor(r, h)
+    wp = mj * softened_potential_factor(r, h)
+    if split:
+        t0, t1, t2, t3 = _split_factors(r, inv2rs, table, du)
+        fac *= t1
+        wp *= t0
+    return fac * dx, fac * dy, fac * dz, wp
+
+
+@nb.njit(cache=True, inline="always", fastmath=True, error_model="numpy")
+def _node_force(dx, dy, dz, r2, mk, Sxx, Syy, Szz, Sxy, Sxz, Syz, quadrupole, split, inv2rs,
+                table, du):
+    """(a / G, phi / G) at a target from a node of mass mk and second moments S whose
+    centre of mass is at (dx, dy, dz) from it (the expansion of the module docstring,
+    s = x - c = -(dx, dy, dz))."""
+    r = math.sqrt(r2)
+    rinv = 1.0 / r
+    rinv2 = rinv * rinv
+    if split:
+        t0, t1, t2, t3 = _split_factors(r, inv2rs, table, du)
+    else:
+        t0 = 1.0
+        t1 = 1.0
+        t2 = 3.0
+        t3 = 15.0
+    g0 = t0 * rinv
+    d1 = -t1 * rinv * rinv2
+    # monopole: a = G M D1 s = -G M D1 (dx, dy, dz)
+    ax = -mk * d1 * dx
+    ay = -mk * d1 * dy
+    az = -mk * d1 * dz
+    ph = -mk * g0
+    if quadrupole:
+        d2 = t2 * rinv2 * rinv2 * rinv
+        d3 = -t3 * rinv2 * rinv2 * rinv2 * rinv
+        sx = -dx
+        sy = -dy
+        sz = -dz
+        trS = Sxx + Syy + Szz
+        qx = Sxx * sx + Sxy * sy + Sxz * sz
+        qy = Sxy * sx + Syy * sy + Syz * sz
+        qz = Sxz * sx + Syz * sy + Szz * sz
+        sqs = sx * qx + sy * qy + sz * qz
+        ax += 0.5 * (d2 * (2.0 * qx + trS * sx) + d3 * sqs * sx)
+        ay += 0.5 * (d2 * (2.0 * qy + trS * sy) + d3 * sqs * sy)
+        az += 0.5 * (d2 * (2.0 * qz + trS * sz) + d3 * sqs * sz)
+        ph -= 0.5 * (trS * d1 + sqs * d2)
+    return ax, ay, az, ph
+
+
+@nb.njit(cache=True, inline="always")
+def _record_export(exports, i, nexp, k):
+    """Note that target i needs node k of another rank; -1 once the buffer is full (the
+    caller then walks this target again with a larger one)."""
+    if nexp >= 0:
+        if nexp < exports.shape[1]:
+            exports[i, nexp] = k
+            return nexp + 1
+        return -1
+    return nexp
+
+
+@nb.njit(cache=True, inline="always", fastmath=True, error_model="numpy")
+def _walk_one(i, x, y, z, hi, aold, me, k, kend, nodei, nodef, spos, smass, ssoft, criterion,
+              theta2, thetamax2, G, quadrupole, periodic, half_box, box, split, inv2rs, rcut2,
+              table, du, exports, nexp):
+    """One target's stackless walk of the nodes k <= . < kend, the opening criterion
+    applied to it alone: (a / G, phi / G, interactions, exports)."""
+    ax = 0.0
+    ay = 0.0
+    az = 0.0
+    ph = 0.0
+    nint = 0
+    while k < kend:
+        if split:
+            # nearest distance from the target to the node's particles
+            d2 = 0.0
+            for d in range(3):
+                p = x if d == 0 else (y if d == 1 else z)
+                c = 0.5 * (nodef[k, NF_BMIN + d] + nodef[k, NF_BMAX + d])
+                hw = 0.5 * (nodef[k, NF_BMAX + d] - nodef[k, NF_BMIN + d])
+                sd = abs(_nearest(p - c, periodic, half_box, box)) - hw
+                if sd > 0.0:
+                    d2 += sd * sd
+            if d2 > rcut2:
+                k = nodei[k, NI_NEXT]
+                continue
+        if nodei[k, NI_COUNT] >= 0:
+            if nodei[k, NI_OWNER] >= 0:  # another rank's leaf: summed directly, there
+                nexp = _record_export(exports, i, nexp, k)
+                k = nodei[k, NI_NEXT]
+                continue
+            for j in range(nodei[k, NI_START], nodei[k, NI_START] + nodei[k, NI_COUNT]):
+                if j == me:
+                    continue
+                dx = _nearest(spos[j, 0] - x, periodic, half_box, box)
+                dy = _nearest(spos[j, 1] - y, periodic, half_box, box)
+                dz = _nearest(spos[j, 2] - z, periodic, half_box, box)
+                r2 = dx * dx + dy * dy + dz * dz
+                if r2 == 0.0:
+                    continue
+                fx, fy, fz, fp = _particle_force(dx, dy, dz, r2, max(hi, ssoft[j]), smass[j],
+                                                 split, inv2rs, table, du)
+                ax += fx
+                ay += fy
+                az += fz
+                ph += fp
+                nint += 1
+            k = nodei[k, NI_NEXT]
+            continue
+        dx = _nearest(nodef[k, NF_COM] - x, periodic, half_box, box)
+        dy = _nearest(nodef[k, NF_COM + 1] - y, periodic, half_box, box)
+        dz = _nearest(nodef[k, NF_COM + 2] - z, periodic, half_box, box)
+        r2 = dx * dx + dy * dy + dz * dz
+        l = 2.0 * nodef[k, NF_HALF]
+        l2 = l * l
+        mk = nodef[k, NF_MASS]
+        if criterion == 0:
+            opn = l2 > theta2 * r2
+        else:
+            opn = G * mk * l2 > aold * r2 * r2 or l2 > thetamax2 * r2
+        if not opn:
+            hk = max(hi, nodef[k, NF_HMAX])
+            if r2 < hk * hk:
+                opn = True
+        if not opn:
+            lim = 0.6 * l
+            if (abs(_nearest(nodef[k, NF_CENTER] - x, periodic, half_box, box)) < lim
+                    and abs(_nearest(nodef[k, NF_CENTER + 1] - y, periodic, half_box, box)) < lim
+                    and abs(_nearest(nodef[k, NF_CENTER + 2] - z, periodic, half_box, box)) < lim):
+                opn = True
+        if opn:
+            if nodei[k, NI_OWNER] >= 0:  # another rank's subtree: it will do this part
+                nexp = _record_export(exports, i, nexp, k)
+                k = nodei[k, NI_NEXT]
+                continue
+            k += 1
+            continue
+        fx, fy, fz, fp = _node_force(dx, dy, dz, r2, mk, nodef[k, NF_S], nodef[k, NF_S + 1],
+                                     nodef[k, NF_S + 2], nodef[k, NF_S + 3], nodef[k, NF_S + 4],
+                                     nodef[k, NF_S + 5], quadrupole, split, inv2rs, table, du)
+        ax += fx
+        ay += fy
+        az += fz
+        ph += fp
+        nint += 1
+        k = nodei[k, NI_NEXT]
+    return ax, ay, az, ph, nint, nexp
+
+
+# capacities of a group's lists (they are summed and emptied when one is full)
+LIST_NODES = 1024
+LIST_PARTICLES = 512
+LIST_REMOTE = 64
+LIST_SUBTREES = 4096
+WALK_CHUNKS_PER_THREAD = 8
+
+
+@nb.njit(cache=True, inline="always", fastmath=True, error_model="numpy")
+def _sum_nodes(x, y, z, nodes, nn, quadrupole, split, periodic, half_box, box, inv2rs, table,
+               du):
+    """(a / G, phi / G) at (x, y, z) from the first nn nodes of a list."""
+    ax = 0.0
+    ay = 0.0
+    az = 0.0
+    ph = 0.0
+    for e in range(nn):
+        dx = _nearest(nodes[0, e] - x, periodic, half_box, box)
+        dy = _nearest(nodes[1, e] - y, periodic, half_box, box)
+        dz = _nearest(nodes[2, e] - z, periodic, half_box, box)
+        r2 = dx * dx + dy * dy + dz * dz
+        fx, fy, fz, fp = _node_force(dx, dy, dz, r2, nodes[3, e], nodes[4, e], nodes[5, e],
+                                     nodes[6, e], nodes[7, e], nodes[8, e], nodes[9, e],
+                                     quadrupole, split, inv2rs, table, du)
+        ax += fx
+        ay += fy
+        az += fz
+        ph += fp
+    return ax, ay, az, ph
+
+
+@nb.njit(cache=True, inline="always", fastmath=True, error_model="numpy")
+def _sum_particles(x, y, z, hi, me, parts, pidx, npart, split, periodic, half_box, box,
+                   inv2rs, table, du):
+    """(a / G, phi / G, interactions) at (x, y, z), softening hi, from the first npart
+    particles of a list (without the target itself, tree index me)."""
+    ax = 0.0
+    ay = 0.0
+    az = 0.0
+    ph = 0.0
+    nint = 0
+    for e in range(npart):
+        dx = _nearest(parts[0, e] - x, periodic, half_box, box)
+        dy = _nearest(parts[1, e] - y, periodic, half_box, box)
+        dz = _nearest(parts[2, e] - z, periodic, half_box, box)
+        r2 = dx * dx + dy * dy + dz * dz
+        # the target itself and coincident particles are masked rather than jumped
+        # over, so that the loop runs on SIMD lanes
+        ok = pidx[e] != me and r2 > 0.0
+        if not ok:
+            r2 = 1.0
+        fx, fy, fz, fp = _particle_force(dx, dy, dz, r2, max(hi, parts[4, e]), parts[3, e],
+                                         split, inv2rs, table, du)
+        if ok:
+            ax += fx
+            ay += fy
+            az += fz
+            ph += fp
+            nint += 1
+    return ax, ay, az, ph, nint
+
+
+@nb.njit(cache=True, fastmath=True, error_model="numpy")
+def _sum_lists(t0, t1, tpos, tsoft, tself, nodes, nn, parts, pidx, npart, remote, nrem,
+               quadrupole, periodic, half_box, box, split, inv2rs, table, du, acc, pot, ninter,
+               exports, nexport):
+    """Add a list of nodes, of particles and of other ranks' nodes to open to each target
+    t0 <= i < t1 (a / G, phi / G, interactions and exports accumulate in the outputs)."""
+    for i in range(t0, t1):
+        x = tpos[i, 0]
+        y = tpos[i, 1]
+        z = tpos[i, 2]
+        hi = tsoft[i]
+        me = tself[i]
+        # the flags as constants where they allow SIMD code (LLVM vectorises the sums
+        # without the split table and the periodic images)
+        if split or periodic:
+            ax, ay, az, ph = _sum_nodes(x, y, z, nodes, nn, quadrupole, split, periodic,
+                                        half_box, box, inv2rs, table, du)
+            bx, by, bz, bp, nint = _sum_particles(x, y, z, hi, me, parts, pidx, npart, split,
+                                                  periodic, half_box, box, inv2rs, table, du)
+        else:
+            if quadrupole:
+                ax, ay, az, ph = _sum_nodes(x, y, z, nodes, nn, True, False, False, half_box,
+                                            box, inv2rs, table, du)
+            else:
+                ax, ay, az, ph = _sum_nodes(x, y, z, nodes, nn, False, False, False, half_box,
+                                            box, inv2rs, table, du)
+            bx, by, bz, bp, nint = _sum_particles(x, y, z, hi, me, parts, pidx, npart, False,
+                                                  False, half_box, box, inv2rs, table, du)
+        acc[i, 0] += ax + bx
+        acc[i, 1] += ay + by
+        acc[i, 2] += az + bz
+        pot[i] += ph + bp
+        ninter[i] += nint + nn
+        nexp = nexport[i]
+        for e in range(nrem):
+            nexp = _record_export(exports, i, nexp, remote[e])
+        nexport[i] = nexp
+
+
+@nb.njit(cache=True, fastmath=True, error_model="numpy")
+def _walk_each(t0, t1, k, tpos, tsoft, taold, tself, nodei, nodef, spos, smass, ssoft,
+               criterion, theta2, thetamax2, alpha, G, quadrupole, periodic, half_box, box,
+               split, inv2rs, rcut2, table, du, acc, pot, ninter, exports, nexport):
+    """Each target t0 <= i < t1 walks the subtree of node k on its own."""
+    for i in range(t0, t1):
+        fx, fy, fz, fp, n1, nexp = _walk_one(
+            i, tpos[i, 0], tpos[i, 1], tpos[i, 2], tsoft[i], alpha * taold[i], tself[i], k,
+            nodei[k, NI_NEXT], nodei, nodef, spos, smass, ssoft, criterion, theta2, thetamax2,
+            G, quadrupole, periodic, half_box, box, split, inv2rs, rcut2, table, du, exports,
+            nexport[i])
+        acc[i, 0] += fx
+        acc[i, 1] += fy
+        acc[i, 2] += fz
+        pot[i] += fp
+        ninter[i] += n1
+        nexport[i] = nexp
+
+
+@nb.njit(cache=True, parallel=True, fastmath=True, error_model="numpy")
+def tree_walk(tpos, tsoft, taold, tself, tfirst, gstart, nodei, nodef, spos, smass, ssoft,
+              criterion, theta, theta_max, alpha, G, quadrupole, periodic, box, split, rs, rcut,
+              table, du, nchunks, acc, pot, ninter, exports, nexport):
     """Accelerations and potentials at the targets ``tpos`` from the tree's particles.
 
     ``tself[i]`` is the tree index of target i (skipped as a source), -1 for none.
-    Target i walks the nodes ``tfirst[i] <= k < tlast[i]`` (the whole tree, or one
-    subtree when another rank asked for it). ``criterion`` 0: geometric with ``theta``;
-    1: relative with ``alpha`` and ``|a_old| = taold``, guarded by ``theta_max``.
-    A node with an owner ``>= 0`` stands for another rank's subtree (its multipoles
-    only): where it would have to be opened, its index is recorded in ``exports[i]``
-    (``nexport[i]`` of them; -1 if the buffer was too small) for that rank to walk.
+    Target i walks the subtree of node ``tfirst[i]`` (the root, or the subtree another
+    rank asked for). ``criterion`` 0: geometric with ``theta``; 1: relative with
+    ``alpha`` and ``|a_old| = taold``, guarded by ``theta_max``. A node with an owner
+    ``>= 0`` stands for another rank's subtree (its multipoles only): where it would have
+    to be opened, its index is recorded in ``exports[i]`` (``nexport[i]`` of them; -1 if
+    the buffer was too small) for that rank to walk. The outputs must come zeroed.
+
+    The targets come in groups ``gstart[g] <= i < gstart[g + 1]`` (neighbours in tree
+    order, with the same ``tfirst``). A group walks the tree once with its bounding box:
+    a node that every point of the box would use as a whole goes on the group's list of
+    nodes, one that every point would open is opened (a leaf's particles go on the list
+    of particles), and a node where the targets could decide differently is kept. The
+    two halves of the group then walk the kept subtrees in the same way with their own
+    boxes, and so on down to single targets, which walk what is left on their own. Every
+    target thus uses exactly the nodes and particles its own walk would use (only the
+    order of the sum differs), while the walk is shared as far as it can be and the
+    lists are summed from the cache on SIMD lanes (grouping as in Barnes 1990, refined
+    like a dual-tree walk, made exact by conservative tests).
     """
     half_box = 0.5 * box
     theta2 = theta * theta
     thetamax2 = theta_max * theta_max
     inv2rs = 0.5 / rs if split else 0.0
     rcut2 = rcut * rcut
-    for i in nb.prange(tpos.shape[0]):
-        x = tpos[i, 0]
-        y = tpos[i, 1]
-        z = tpos[i, 2]
-        hi = tsoft[i]
-        aold = alpha * taold[i]
-        me = tself[i]
-        ax = 0.0
-        ay = 0.0
-        az = 0.0
-        ph = 0.0
-        nint = 0
-        nexp = 0
-        k = tfirst[i]
-        kend = tlast[i]
-        while k < kend:
-            if split:
-                # nearest distance from the target to the node's particles
-                d2 = 0.0
-                for d in range(3):
-                    p = x if d == 0 else (y if d == 1 else z)
-                    c = 0.5 * (nodef[k, NF_BMIN + d] + nodef[k, NF_BMAX + d])
-                    hw = 0.5 * (nodef[k, NF_BMAX + d] - nodef[k, NF_BMIN + d])
-                    sd = abs(p - c)
-                    if periodic and sd > half_box:
-                        sd = box - sd
-                    sd -= hw
-                    if sd > 0.0:
-                        d2 += sd * sd
-                if d2 > rcut2:
-                    k = nodei[k, NI_NEXT]
-                    continue
-            if nodei[k, NI_COUNT] >= 0:
-                if nodei[k, NI_OWNER] >= 0:  # another rank's leaf: summed directly, there
-                    if nexp >= 0:
-                        if nexp < exports.shape[1]:
-                            exports[i, nexp] = k
-                            nexp += 1
+    grow = 1.0 + GROUP_MARGIN
+    shrink = 1.0 - GROUP_MARGIN
+    scale = box
+    for i in range(tpos.shape[0]):
+        for d in range(3):
+            scale = max(scale, abs(tpos[i, d]))
+    for k in range(nodef.shape[0]):
+        for d in range(3):
+            scale = max(scale, abs(nodef[k, NF_CENTER + d]) + nodef[k, NF_HALF])
+    pad = GROUP_PAD * scale
+    ngroups = gstart.shape[0] - 1
+    nchunks = max(1, min(nchunks, ngroups))
+    for c in nb.prange(nchunks):
+        # each chunk of groups has its own lists; one row per quantity, so that the sums
+        # over the lists run on SIMD lanes
+        nodes = np.empty((10, LIST_NODES))  # centre of mass, mass, second moments
+        parts = np.empty((5, LIST_PARTICLES))  # position, mass, softening
+        pidx = np.empty(LIST_PARTICLES, np.int64)
+        remote = np.empty(LIST_REMOTE, np.int64)  # other ranks' nodes all targets open
+        subtrees = np.empty(LIST_SUBTREES, np.int64)  # kept subtrees, a stack
+        tasks = np.empty((64, 4), np.int64)  # (first target, end, subtrees from, to)
+        for g in range(c * ngroups // nchunks, (c + 1) * ngroups // nchunks):
+            subtrees[0] = tfirst[gstart[g]]
+            tasks[0, 0] = gstart[g]
+            tasks[0, 1] = gstart[g + 1]
+            tasks[0, 2] = 0
+            tasks[0, 3] = 1
+            ntask = 1
+            while ntask > 0:
+                ntask -= 1
+                t0 = tasks[ntask, 0]
+                t1 = tasks[ntask, 1]
+                us = tasks[ntask, 2]
+                ue = tasks[ntask, 3]
+                # the bounding box of the targets (centre gc, half widths gw),
+                # their softenings and |a_old|
+                lox = tpos[t0, 0]
+                loy = tpos[t0, 1]
+                loz = tpos[t0, 2]
+                hix = lox
+                hiy = loy
+                hiz = loz
+                hmin = tsoft[t0]
+                hmax = hmin
+                amin = taold[t0]
+                amax = amin
+                for i in range(t0 + 1, t1):
+                    lox = min(lox, tpos[i, 0])
+                    loy = min(loy, tpos[i, 1])
+                    loz = min(loz, tpos[i, 2])
+                    hix = max(hix, tpos[i, 0])
+                    hiy = max(hiy, tpos[i, 1])
+                    hiz = max(hiz, tpos[i, 2])
+                    hmin = min(hmin, tsoft[i])
+                    hmax = max(hmax, tsoft[i])
+                    amin = min(amin, taold[i])
+                    amax = max(amax, taold[i])
+                amin *= alpha
+                amax *= alpha
+                gcx = 0.5 * (lox + hix)
+                gcy = 0.5 * (loy + hiy)
+                gcz = 0.5 * (loz + hiz)
+                gwx = 0.5 * (hix - lox) + pad
+                gwy = 0.5 * (hiy - loy) + pad
+                gwz = 0.5 * (hiz - loz) + pad
+                nn = 0
+                npart = 0
+                nrem = 0
+                top = ue  # the subtrees these targets keep go on the stack from here
+                for u in range(us, ue):
+                    k = subtrees[u]
+                    kend = nodei[k, NI_NEXT]
+                    while k < kend:
+                        if (nn == LIST_NODES or npart + nodei[k, NI_COUNT] > LIST_PARTICLES
+                                or nrem == LIST_REMOTE):
+                            _sum_lists(t0, t1, tpos, tsoft, tself, nodes, nn, parts, pidx,
+                                       npart, remote, nrem, quadrupole, periodic, half_box,
+                                       box, split, inv2rs, table, du, acc, pot, ninter,
+                                       exports, nexport)
+                            nn = 0
+                            npart = 0
+                            nrem = 0
+                        keep = False
+                        if split:
+                            # nearest and farthest distances from the box to the node's
+                            # particles
+                            dlo = 0.0
+                            dhi = 0.0
+                            for d in range(3):
+                                gc = gcx if d == 0 else (gcy if d == 1 else gcz)
+                                gw = gwx if d == 0 else (gwy if d == 1 else gwz)
+                                cd = 0.5 * (nodef[k, NF_BMIN + d] + nodef[k, NF_BMAX + d])
+                                hw = 0.5 * (nodef[k, NF_BMAX + d] - nodef[k, NF_BMIN + d])
+                                e = abs(_nearest(gc - cd, periodic, half_box, box))
+                                s = e - gw - hw
+                                if s > 0.0:
+                                    dlo += s * s
+                                s = e + gw - hw
+                                if s > 0.0:
+                                    dhi += s * s
+                            if dlo > rcut2 * grow:  # beyond the cut for every target
+                                k = nodei[k, NI_NEXT]
+                                continue
+                            keep = dhi * grow > rcut2  # within it only for some
+                        if not keep and nodei[k, NI_COUNT] >= 0:
+                            if nodei[k, NI_OWNER] >= 0:
+                                remote[nrem] = k
+                                nrem += 1
+                            else:
+                                for j in range(nodei[k, NI_START],
+                                               nodei[k, NI_START] + nodei[k, NI_COUNT]):
+                                    parts[0, npart] = spos[j, 0]
+                                    parts[1, npart] = spos[j, 1]
+                                    parts[2, npart] = spos[j, 2]
+                                    parts[3, npart] = smass[j]
+                                    parts[4, npart] = ssoft[j]
+                                    pidx[npart] = j
+                                    npart += 1
+                            k = nodei[k, NI_NEXT]
+                            continue
+                        if not keep:
+                            # distances from the box to the centre of mass (r) and to the
+                            # centre (e)
+                            rlo2 = 0.0
+                            rhi2 = 0.0
+                            e_out = False  # a coordinate outside the enlarged cube for all
+                            e_in = True  # every coordinate inside it for all
+                            l = 2.0 * nodef[k, NF_HALF]
+                            lim = 0.6 * l
+                            for d in range(3):
+                                gc = gcx if d == 0 else (gcy if d == 1 else gcz)
+                                gw = gwx if d == 0 else (gwy if d == 1 else gwz)
+                                e = abs(_nearest(nodef[k, NF_COM + d] - gc, periodic, half_box,
+                                                 box))
+                                s = e - gw
+                                if s > 0.0:
+                                    rlo2 += s * s
+                                rhi2 += (e + gw) * (e + gw)
+                                e = abs(_nearest(nodef[k, NF_CENTER + d] - gc, periodic,
+                                                 half_box, box))
+                                if e - gw >= lim * grow:
+                                    e_out = True
+                                if (e + gw) * grow >= lim:
+                                    e_in = False
+                            l2 = l * l
+                            mk = nodef[k, NF_MASS]
+                            hk_lo = max(hmin, nodef[k, NF_HMAX])
+                            hk_hi = max(hmax, nodef[k, NF_HMAX])
+                            if criterion == 0:
+                                use_all = l2 * grow <= theta2 * rlo2
+                                open_all = l2 > theta2 * rhi2 * grow
+                            else:
+                                use_all = (G * mk * l2 * grow <= amin * rlo2 * rlo2
+                                           and l2 * grow <= thetamax2 * rlo2)
+                                open_all = (G * mk * l2 > amax * rhi2 * rhi2 * grow
+                                            or l2 > thetamax2 * rhi2 * grow)
+                            use_all = use_all and rlo2 * shrink >= hk_hi * hk_hi and e_out
+                            open_all = open_all or rhi2 * grow < hk_lo * hk_lo or e_in
+                            if use_all:
+                                for q in range(3):
+                                    nodes[q, nn] = nodef[k, NF_COM + q]
+                                nodes[3, nn] = mk
+                                for q in range(6):
+                                    nodes[4 + q, nn] = nodef[k, NF_S + q]
+                                nn += 1
+                                k = nodei[k, NI_NEXT]
+                                continue
+                            if open_all:
+                                if nodei[k, NI_OWNER] >= 0:
+                                    remote[nrem] = k
+                                    nrem += 1
+                                    k = nodei[k, NI_NEXT]
+                                else:
+                                    k += 1
+                                continue
+                        # the targets may decide differently: kept for smaller boxes
+                        if top < LIST_SUBTREES:
+                            subtrees[top] = k
+                            top += 1
                         else:
-                            nexp = -1  # overflow: the caller walks this target again
-                    k = nodei[k, NI_NEXT]
-                    continue
-                for j in range(nodei[k, NI_START], nodei[k, NI_START] + nodei[k, NI_COUNT]):
-                    if j == me:
-                        continue
-                    dx = spos[j, 0] - x
-                    dy = spos[j, 1] - y
-                    dz = spos[j, 2] - z
-                    if periodic:
-                        if dx > half_box:
-                            dx -= box
-                        elif dx < -half_box:
-                            dx += box
-                        if dy > half_box:
-                            dy -= box
-                        elif dy < -half_box:
-                            dy += box
-                        if dz > half_box:
-                            dz -= box
-                        elif dz < -half_box:
-                            dz += box
-                    r2 = dx * dx + dy * dy + dz * dz
-                    if r2 == 0.0:
-                        continue
-                    r = math.sqrt(r2)
-                    h = max(hi, ssoft[j])
-                    mj = smass[j]
-                    fac = softened_force_factor(r, h)
-                    wp = softened_potential_factor(r, h)
-                    if split:
-                        t0, t1, t2, t3 = _split_factors(r, inv2rs, table, du)
-                        fac *= t1
-                        wp *= t0
-                    ax += mj * fac * dx
-                    ay += mj * fac * dy
-                    az += mj * fac * dz
-                    ph += mj * wp
-                    nint += 1
-                k = nodei[k, NI_NEXT]
-                continue
-            dx = nodef[k, NF_COM] - x
-            dy = nodef[k, NF_COM + 1] - y
-            dz = nodef[k, NF_COM + 2] - z
-            if periodic:
-                if dx > half_box:
-                    dx -= box
-                elif dx < -half_box:
-                    dx += box
-                if dy > half_box:
-                    dy -= box
-                elif dy < -half_box:
-                    dy += box
-                if dz > half_box:
-                    dz -= box
-                elif dz < -half_box:
-                    dz += box
-            r2 = dx * dx + dy * dy + dz * dz
-            l = 2.0 * nodef[k, NF_HALF]
-            l2 = l * l
-            mk = nodef[k, NF_MASS]
-            if criterion == 0:
-                opn = l2 > theta2 * r2
-            else:
-                opn = G * mk * l2 > aold * r2 * r2 or l2 > thetamax2 * r2
-            if not opn:
-                hk = max(hi, nodef[k, NF_HMAX])
-                if r2 < hk * hk:
-                    opn = True
-            if not opn:
-                ex = nodef[k, NF_CENTER] - x
-                ey = nodef[k, NF_CENTER + 1] - y
-                ez = nodef[k, NF_CENTER + 2] - z
-                if periodic:
-                    if ex > half_box:
-                        ex -= box
-                    elif ex < -half_box:
-                        ex += box
-                    if ey > half_box:
-                        ey -= box
-                    elif ey < -half_box:
-                        ey += box
-                    if ez > half_box:
-                        ez -= box
-                    elif ez < -half_box:
-                        ez += box
-                lim = 0.6 * l
-                if abs(ex) < lim and abs(ey) < lim and abs(ez) < lim:
-                    opn = True
-            if opn:
-                if nodei[k, NI_OWNER] >= 0:  # another rank's subtree: it will do this part
-                    if nexp >= 0:
-                        if nexp < exports.shape[1]:
-                            exports[i, nexp] = k
-                            nexp += 1
-                        else:
-                            nexp = -1  # overflow: the caller walks this target again
-                    k = nodei[k, NI_NEXT]
-                    continue
-                k += 1
-                continue
-            # node interaction: s = x - c = -(dx, dy, dz)
-            r = math.sqrt(r2)
-            rinv = 1.0 / r
-            rinv2 = rinv * rinv
-            if split:
-                t0, t1, t2, t3 = _split_factors(r, inv2rs, table, du)
-            else:
-                t0 = 1.0
-                t1 = 1.0
-                t2 = 3.0
-                t3 = 15.0
-            g0 = t0 * rinv
-            d1 = -t1 * rinv * rinv2
-            # monopole: a = G M D1 s = -G M D1 (dx, dy, dz)
-            ax -= mk * d1 * dx
-            ay -= mk * d1 * dy
-            az -= mk * d1 * dz
-            ph -= mk * g0
-            if quadrupole:
-                d2 = t2 * rinv2 * rinv2 * rinv
-                d3 = -t3 * rinv2 * rinv2 * rinv2 * rinv
-                sx = -dx
-                sy = -dy
-                sz = -dz
-                Sxx = nodef[k, NF_S + 0]
-                Syy = nodef[k, NF_S + 1]
-                Szz = nodef[k, NF_S + 2]
-                Sxy = nodef[k, NF_S + 3]
-                Sxz = nodef[k, NF_S + 4]
-                Syz = nodef[k, NF_S + 5]
-                trS = Sxx + Syy + Szz
-                qx = Sxx * sx + Sxy * sy + Sxz * sz
-                qy = Sxy * sx + Syy * sy + Syz * sz
-                qz = Sxz * sx + Syz * sy + Szz * sz
-                sqs = sx * qx + sy * qy + sz * qz
-                ax += 0.5 * (d2 * (2.0 * qx + trS * sx) + d3 * sqs * sx)
-                ay += 0.5 * (d2 * (2.0 * qy + trS * sy) + d3 * sqs * sy)
-                az += 0.5 * (d2 * (2.0 * qz + trS * sz) + d3 * sqs * sz)
-                ph -= 0.5 * (trS * d1 + sqs * d2)
-            nint += 1
-            k = nodei[k, NI_NEXT]
-        acc[i, 0] = G * ax
-        acc[i, 1] = G * ay
-        acc[i, 2] = G * az
-        pot[i] = G * ph
-        ninter[i] = nint
-        nexport[i] = nexp
+                            _walk_each(t0, t1, k, tpos, tsoft, taold, tself, nodei, nodef, spos,
+                                       smass, ssoft, criterion, theta2, thetamax2, alpha, G,
+                                       quadrupole, periodic, half_box, box, split, inv2rs,
+                                       rcut2, table, du, acc, pot, ninter, exports, nexport)
+                        k = nodei[k, NI_NEXT]
+                _sum_lists(t0, t1, tpos, tsoft, tself, nodes, nn, parts, pidx, npart, remote,
+                           nrem, quadrupole, periodic, half_box, box, split, inv2rs, table, du,
+                           acc, pot, ninter, exports, nexport)
+                if top > ue:
+                    if t1 - t0 == 1 or ntask + 2 > tasks.shape[0]:
+                        for u in range(ue, top):
+                            _walk_each(t0, t1, subtrees[u], tpos, tsoft, taold, tself, nodei,
+                                       nodef, spos, smass, ssoft, criterion, theta2, thetamax2,
+                                       alpha, G, quadrupole, periodic, half_box, box, split,
+                                       inv2rs, rcut2, table, du, acc, pot, ninter, exports,
+                                       nexport)
+                    else:  # the two halves, each with the kept subtrees
+                        mid = (t0 + t1) // 2
+                        tasks[ntask, 0] = mid
+                        tasks[ntask, 1] = t1
+                        tasks[ntask, 2] = ue
+                        tasks[ntask, 3] = top
+                        tasks[ntask + 1, 0] = t0
+                        tasks[ntask + 1, 1] = mid
+                        tasks[ntask + 1, 2] = ue
+                        tasks[ntask + 1, 3] = top
+                        ntask += 2
+            for i in range(gstart[g], gstart[g + 1]):
+                acc[i, 0] *= G
+                acc[i, 1] *= G
+                acc[i, 2] *= G
+                pot[i] *= G
+
+
+def target_groups(key, size=GROUP_SIZE):
+    """Group boundaries for :func:`tree_walk` of targets sorted by ``key`` (equal keys:
+    the same small tree node, or the same subtree asked for by another rank): runs of
+    equal keys, cut into pieces of at most ``size`` of about equal length."""
+    key = np.asarray(key)
+    m = key.size
+    if m == 0:
+        return np.zeros(1, np.int64)
+    new = np.empty(m, bool)
+    new[0] = True
+    new[1:] = key[1:] != key[:-1]
+    run_start = np.flatnonzero(new)
+    run = np.cumsum(new) - 1
+    length = np.diff(np.append(run_start, m))[run]
+    rank = np.arange(m) - run_start[run]
+    pieces = -(-length // size)
+    piece = rank * pieces // length
+    first = new.copy()
+    first[1:] |= piece[1:] != piece[:-1]
+    return np.append(np.flatnonzero(first), m).astype(np.int64)
 
 
 @nb.njit(cache=True, parallel=True, fastmath=True)
@@ -418,3 +781,52 @@ def direct_sum(tpos, tsoft, spos, smass, ssoft, G, acc, pot):
         acc[i, 1] = G * ay
         acc[i, 2] = G * az
         pot[i] = G * ph
+
+
+def walk_settings(criterion=0, theta=0.5, theta_max=1.0, alpha=0.005, G=1.0, quadrupole=True,
+                  rs=0.0, rcut=4.5):
+    """The opening criterion, multipole order and TreePM split (``rs`` > 0, nodes skipped
+    beyond ``rcut`` r_s) of a walk, as :func:`walk_groups` takes them."""
+    split = rs > 0
+    table, du = split_table(0.5 * rcut * 1.05) if split else (np.zeros((2, 4)), 1.0)
+    return dict(criterion=int(criterion), theta=float(theta), theta_max=float(theta_max),
+                alpha=float(alpha), G=float(G), quadrupole=bool(quadrupole), split=split,
+                rs=float(rs), rcut=float(rcut * rs), table=table, du=du)
+
+
+def walk_groups(tree, tpos, tsoft, taold, tself, tfirst, group_key, settings,
+                max_exports=1):
+    """:func:`tree_walk` of ``tree`` (a TreeGravity or DistributedTree) for targets
+    grouped by ``group_key`` and taken in tree order (neighbouring targets open the same
+    nodes, which keeps the walk in cache): (acc, pot, interactions, exports, number of
+    exports), in the targets' order."""
+    order = np.lexsort((tself, group_key))
+    m = order.size
+    acc = np.zeros((m, 3))
+    pot = np.zeros(m)
+    ninter = np.zeros(m, np.int64)
+    exports = np.zeros((m, max(max_exports, 1)), np.int64)
+    nexport = np.zeros(m, np.int64)
+    s = settings
+    tree_walk(np.ascontiguousarray(tpos[order], dtype=np.float64),
+              np.ascontiguousarray(tsoft[order], dtype=np.float64),
+              np.ascontiguousarray(taold[order], dtype=np.float64),
+              np.ascontiguousarray(tself[order], dtype=np.int64),
+              np.ascontiguousarray(tfirst[order], dtype=np.int64),
+              target_groups(np.asarray(group_key)[order]), tree.nodei, tree.nodef, tree.pos,
+              tree.mass, tree.soft, s["criterion"], s["theta"], s["theta_max"], s["alpha"],
+              s["G"], s["quadrupole"], tree.periodic, tree.box, s["split"], s["rs"], s["rcut"],
+              s["table"], s["du"], WALK_CHUNKS_PER_THREAD * nb.get_num_threads(), acc, pot, ninter,
+              exports, nexport)
+    out = []
+    for a in (acc, pot, ninter, exports, nexport):
+        b = np.empty_like(a)
+        b[order] = a
+        out.append(b)
+    return tuple(out)
+
+
+def group_of_particles(group_first, n):
+    """The walk group of each of the n particles of a tree, from the first particles of
+    its groups (:meth:`gadgetpy.tree.octree.Tree.groups`, in tree order)."""
+    return np.searchsorted(np.sort(group_first), np.arange(n), side="right") - 1
