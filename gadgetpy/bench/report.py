@@ -953,17 +953,14 @@ def _front_why(gc):
                              f"{a['value']:g}" for a, b in dips)
                  + ", which lowers its front around that point. ")
     if ns:
-        L.append(f"gadgetpy walks the tree once per particle (numba, one thread) at "
+        L.append(f"gadgetpy's grouped walk (numba, one thread) takes "
                  f"{min(ns):.1f}–{max(ns):.1f} ns per particle-node interaction over the whole "
                  f"sweep, with "
                  + ", ".join(f"{inter[v]:.0f} interactions per particle at {v:g}"
                              for v in sorted(inter, reverse=True) if v in (0.01, 0.005))
-                 + "; GADGET-4 evaluates the same relative criterion, so "
-                   "the difference at equal error is the cost per interaction of its "
-                   "hand-tuned C++ walk against the per-particle numba walk (interaction "
-                   "lists shared by a group of neighbouring targets, as in GADGET-4's "
-                   "and SWIFT's grouped walks, would cut node visits and are the next "
-                   "optimisation). ")
+                 + "; GADGET-4 evaluates the same relative criterion, so the difference at "
+                   "equal error is the cost per interaction of its hand-tuned C++ walk "
+                   "against gadgetpy's. ")
     fast = []
     for err, e, a, b in above:
         m = envelope_cost(ours, e, err, cost="us_min")

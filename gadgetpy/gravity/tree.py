@@ -41,7 +41,8 @@ import numpy as np
 
 from .softening import softened_force_factor, softened_potential_factor
 
-SPLIT_TABLE_SIZE = 4096
+SPLIT_DEGREE = 22
+INV_SQRT_PI = 1.0 / math.sqrt(math.pi)
 
 
 @nb.njit(cache=True, inline="always")
@@ -133,33 +134,52 @@ def node_moments(nnodes, start, count, nxt, leaf, pos, mass, soft):
     return m, com, S, hmax
 
 
-def split_table(umax):
-    """Short-range factors T0..T3 of g = erfc(u)/s, u = s / (2 r_s), on [0, umax].
-
-    g = T0/s, D1 = -T1/s^3, D2 = T2/s^5, D3 = -T3/s^7 (the Newtonian values are 1, 1, 3, 15).
-    """
+def split_coefficients(umax):
+    """erfc(u) on [0, umax] as a polynomial in x = 2 u / umax - 1 (power series of its
+    Chebyshev fit of degree SPLIT_DEGREE, 2e-15 from erfc), the short-range kernel of
+    the TreePM split with u = s / (2 r_s)."""
+    from numpy.polynomial import chebyshev
     from scipy.special import erfc
 
-    u = np.linspace(0.0, umax, SPLIT_TABLE_SIZE)
-    e = np.exp(-u * u) / math.sqrt(math.pi)
-    t0 = erfc(u)
-    t1 = t0 + 2.0 * u * e
-    t2 = 3.0 * t1 + 4.0 * u**3 * e
-    t3 = 5.0 * t2 + 8.0 * u**5 * e
-    return np.ascontiguousarray(np.stack([t0, t1, t2, t3], axis=1)), umax / (SPLIT_TABLE_SIZE - 1)
+    x = np.cos(np.pi * (np.arange(300) + 0.5) / 300)
+    return np.ascontiguousarray(
+        chebyshev.cheb2poly(chebyshev.chebfit(x, erfc(0.5 * umax * (x + 1.0)), SPLIT_DEGREE)))
 
 
-@nb.njit(cache=True, inline="always", fastmath=True)
-def _split_factors(s, inv2rs, table, du):
+@nb.njit(cache=True, inline="always", fastmath=True, error_model="numpy")
+def _split_factors(s, inv2rs, coef, umax):
+    """Short-range factors T0..T3 of g = erfc(u)/s at u = s / (2 r_s): g = T0/s,
+    D1 = -T1/s^3, D2 = T2/s^5, D3 = -T3/s^7 (the Newtonian values are 1, 1, 3, 15); zero
+    beyond umax. Polynomials without jumps, so that the list sums run on SIMD lanes."""
     u = s * inv2rs
-    x = u / du
-    i = int(x)
-    if i >= table.shape[0] - 1:
-        return 0.0, 0.0, 0.0, 0.0
-    f = x - i
-    g = 1.0 - f
-    return (g * table[i, 0] + f * table[i + 1, 0], g * table[i, 1] + f * table[i + 1, 1],
-            g * table[i, 2] + f * table[i + 1, 2], g * table[i, 3] + f * table[i + 1, 3])
+    inside = u < umax
+    u = u if inside else umax  # (not min(): its NaN test keeps LLVM from vectorising)
+    x = 2.0 * u / umax - 1.0
+    # Horner's rule written out: LLVM vectorises the loop this sits in only then
+    p = coef[22]
+    p = p * x + coef[21]; p = p * x + coef[20]; p = p * x + coef[19]; p = p * x + coef[18]
+    p = p * x + coef[17]; p = p * x + coef[16]; p = p * x + coef[15]; p = p * x + coef[14]
+    p = p * x + coef[13]; p = p * x + coef[12]; p = p * x + coef[11]; p = p * x + coef[10]
+    p = p * x + coef[9]; p = p * x + coef[8]; p = p * x + coef[7]; p = p * x + coef[6]
+    p = p * x + coef[5]; p = p * x + coef[4]; p = p * x + coef[3]; p = p * x + coef[2]
+    p = p * x + coef[1]; p = p * x + coef[0]
+    # exp(-u^2) = exp(-u^2 / 16)^16, the Taylor series of degree 10 to 1e-13 for u < 2.4
+    t = -0.0625 * u * u
+    e = 1.0 + t * (1.0 + t * (1.0 / 2 + t * (1.0 / 6 + t * (1.0 / 24 + t * (
+        1.0 / 120 + t * (1.0 / 720 + t * (1.0 / 5040 + t * (1.0 / 40320 + t * (
+            1.0 / 362880 + t / 3628800)))))))))
+    e *= e
+    e *= e
+    e *= e
+    e *= e
+    e *= INV_SQRT_PI
+    u2 = u * u
+    t0 = p
+    t1 = t0 + 2.0 * u * e
+    t2 = 3.0 * t1 + 4.0 * u2 * u * e
+    t3 = 5.0 * t2 + 8.0 * u2 * u2 * u * e
+    w = 1.0 if inside else 0.0
+    return w * t0, w * t1, w * t2, w * t3
 
 
 # the columns of the node records of pack_nodes
@@ -214,14 +234,20 @@ def _nearest(d, periodic, half_box, box):
 
 
 @nb.njit(cache=True, inline="always", fastmath=True, error_model="numpy")
-def _particle_force(dx, dy, dz, r2, h, mj, split, inv2rs, table, du):
+def _wrap(d, box, inv_box):
+    """:func:`_nearest` without jumps (inv_box = 0 for no images), for the SIMD loops."""
+    return d - box * np.rint(d * inv_box)
+
+
+@nb.njit(cache=True, inline="always", fastmath=True, error_model="numpy")
+def _particle_force(dx, dy, dz, r2, h, mj, split, inv2rs, coef, umax):
     """(a / G, phi / G) at a target from a particle at (dx, dy, dz) from it, spline
     softened with support h, times the short-range factors of the TreePM split."""
     r = math.sqrt(r2)
     fac = mj * softened_force_factor(r, h)
     wp = mj * softened_potential_factor(r, h)
     if split:
-        t0, t1, t2, t3 = _split_factors(r, inv2rs, table, du)
+        t0, t1, t2, t3 = _split_factors(r, inv2rs, coef, umax)
         fac *= t1
         wp *= t0
     return fac * dx, fac * dy, fac * dz, wp
@@ -229,7 +255,7 @@ def _particle_force(dx, dy, dz, r2, h, mj, split, inv2rs, table, du):
 
 @nb.njit(cache=True, inline="always", fastmath=True, error_model="numpy")
 def _node_force(dx, dy, dz, r2, mk, Sxx, Syy, Szz, Sxy, Sxz, Syz, quadrupole, split, inv2rs,
-                table, du):
+                coef, umax):
     """(a / G, phi / G) at a target from a node of mass mk and second moments S whose
     centre of mass is at (dx, dy, dz) from it (the expansion of the module docstring,
     s = x - c = -(dx, dy, dz))."""
@@ -237,7 +263,7 @@ def _node_force(dx, dy, dz, r2, mk, Sxx, Syy, Szz, Sxy, Sxz, Syz, quadrupole, sp
     rinv = 1.0 / r
     rinv2 = rinv * rinv
     if split:
-        t0, t1, t2, t3 = _split_factors(r, inv2rs, table, du)
+        t0, t1, t2, t3 = _split_factors(r, inv2rs, coef, umax)
     else:
         t0 = 1.0
         t1 = 1.0
@@ -283,7 +309,7 @@ def _record_export(exports, i, nexp, k):
 @nb.njit(cache=True, inline="always", fastmath=True, error_model="numpy")
 def _walk_one(i, x, y, z, hi, aold, me, k, kend, nodei, nodef, spos, smass, ssoft, criterion,
               theta2, thetamax2, G, quadrupole, periodic, half_box, box, split, inv2rs, rcut2,
-              table, du, exports, nexp):
+              coef, umax, exports, nexp):
     """One target's stackless walk of the nodes k <= . < kend, the opening criterion
     applied to it alone: (a / G, phi / G, interactions, exports)."""
     ax = 0.0
@@ -320,7 +346,7 @@ def _walk_one(i, x, y, z, hi, aold, me, k, kend, nodei, nodef, spos, smass, ssof
                 if r2 == 0.0:
                     continue
                 fx, fy, fz, fp = _particle_force(dx, dy, dz, r2, max(hi, ssoft[j]), smass[j],
-                                                 split, inv2rs, table, du)
+                                                 split, inv2rs, coef, umax)
                 ax += fx
                 ay += fy
                 az += fz
@@ -358,7 +384,7 @@ def _walk_one(i, x, y, z, hi, aold, me, k, kend, nodei, nodef, spos, smass, ssof
             continue
         fx, fy, fz, fp = _node_force(dx, dy, dz, r2, mk, nodef[k, NF_S], nodef[k, NF_S + 1],
                                      nodef[k, NF_S + 2], nodef[k, NF_S + 3], nodef[k, NF_S + 4],
-                                     nodef[k, NF_S + 5], quadrupole, split, inv2rs, table, du)
+                                     nodef[k, NF_S + 5], quadrupole, split, inv2rs, coef, umax)
         ax += fx
         ay += fy
         az += fz
@@ -377,21 +403,21 @@ WALK_CHUNKS_PER_THREAD = 8
 
 
 @nb.njit(cache=True, inline="always", fastmath=True, error_model="numpy")
-def _sum_nodes(x, y, z, nodes, nn, quadrupole, split, periodic, half_box, box, inv2rs, table,
-               du):
+def _sum_nodes(x, y, z, nodes, nn, quadrupole, split, box, inv_box, inv2rs, coef,
+               umax):
     """(a / G, phi / G) at (x, y, z) from the first nn nodes of a list."""
     ax = 0.0
     ay = 0.0
     az = 0.0
     ph = 0.0
     for e in range(nn):
-        dx = _nearest(nodes[0, e] - x, periodic, half_box, box)
-        dy = _nearest(nodes[1, e] - y, periodic, half_box, box)
-        dz = _nearest(nodes[2, e] - z, periodic, half_box, box)
+        dx = _wrap(nodes[0, e] - x, box, inv_box)
+        dy = _wrap(nodes[1, e] - y, box, inv_box)
+        dz = _wrap(nodes[2, e] - z, box, inv_box)
         r2 = dx * dx + dy * dy + dz * dz
         fx, fy, fz, fp = _node_force(dx, dy, dz, r2, nodes[3, e], nodes[4, e], nodes[5, e],
                                      nodes[6, e], nodes[7, e], nodes[8, e], nodes[9, e],
-                                     quadrupole, split, inv2rs, table, du)
+                                     quadrupole, split, inv2rs, coef, umax)
         ax += fx
         ay += fy
         az += fz
@@ -400,8 +426,8 @@ def _sum_nodes(x, y, z, nodes, nn, quadrupole, split, periodic, half_box, box, i
 
 
 @nb.njit(cache=True, inline="always", fastmath=True, error_model="numpy")
-def _sum_particles(x, y, z, hi, me, parts, pidx, npart, split, periodic, half_box, box,
-                   inv2rs, table, du):
+def _sum_particles(x, y, z, hi, me, parts, pidx, npart, split, box, inv_box,
+                   inv2rs, coef, umax):
     """(a / G, phi / G, interactions) at (x, y, z), softening hi, from the first npart
     particles of a list (without the target itself, tree index me)."""
     ax = 0.0
@@ -410,54 +436,58 @@ def _sum_particles(x, y, z, hi, me, parts, pidx, npart, split, periodic, half_bo
     ph = 0.0
     nint = 0
     for e in range(npart):
-        dx = _nearest(parts[0, e] - x, periodic, half_box, box)
-        dy = _nearest(parts[1, e] - y, periodic, half_box, box)
-        dz = _nearest(parts[2, e] - z, periodic, half_box, box)
+        dx = _wrap(parts[0, e] - x, box, inv_box)
+        dy = _wrap(parts[1, e] - y, box, inv_box)
+        dz = _wrap(parts[2, e] - z, box, inv_box)
         r2 = dx * dx + dy * dy + dz * dz
         # the target itself and coincident particles are masked rather than jumped
         # over, so that the loop runs on SIMD lanes
         ok = pidx[e] != me and r2 > 0.0
-        if not ok:
-            r2 = 1.0
-        fx, fy, fz, fp = _particle_force(dx, dy, dz, r2, max(hi, parts[4, e]), parts[3, e],
-                                         split, inv2rs, table, du)
-        if ok:
-            ax += fx
-            ay += fy
-            az += fz
-            ph += fp
-            nint += 1
+        m = parts[3, e] if ok else 0.0
+        r2 = r2 if ok else 1.0
+        h = parts[4, e]
+        h = hi if hi > h else h  # (not max(): its NaN test keeps LLVM from vectorising)
+        fx, fy, fz, fp = _particle_force(dx, dy, dz, r2, h, m, split, inv2rs, coef, umax)
+        ax += fx
+        ay += fy
+        az += fz
+        ph += fp
+        nint += 1 if ok else 0
     return ax, ay, az, ph, nint
 
 
 @nb.njit(cache=True, fastmath=True, error_model="numpy")
 def _sum_lists(t0, t1, tpos, tsoft, tself, nodes, nn, parts, pidx, npart, remote, nrem,
-               quadrupole, periodic, half_box, box, split, inv2rs, table, du, acc, pot, ninter,
+               quadrupole, periodic, half_box, box, split, inv2rs, coef, umax, acc, pot, ninter,
                exports, nexport):
     """Add a list of nodes, of particles and of other ranks' nodes to open to each target
     t0 <= i < t1 (a / G, phi / G, interactions and exports accumulate in the outputs)."""
+    inv_box = 1.0 / box if periodic else 0.0
     for i in range(t0, t1):
         x = tpos[i, 0]
         y = tpos[i, 1]
         z = tpos[i, 2]
         hi = tsoft[i]
         me = tself[i]
-        # the flags as constants where they allow SIMD code (LLVM vectorises the sums
-        # without the split table and the periodic images)
-        if split or periodic:
-            ax, ay, az, ph = _sum_nodes(x, y, z, nodes, nn, quadrupole, split, periodic,
-                                        half_box, box, inv2rs, table, du)
-            bx, by, bz, bp, nint = _sum_particles(x, y, z, hi, me, parts, pidx, npart, split,
-                                                  periodic, half_box, box, inv2rs, table, du)
+        # the flags as constants, so that LLVM vectorises the sums
+        if split:
+            if quadrupole:
+                ax, ay, az, ph = _sum_nodes(x, y, z, nodes, nn, True, True, box, inv_box,
+                                            inv2rs, coef, umax)
+            else:
+                ax, ay, az, ph = _sum_nodes(x, y, z, nodes, nn, False, True, box, inv_box,
+                                            inv2rs, coef, umax)
+            bx, by, bz, bp, nint = _sum_particles(x, y, z, hi, me, parts, pidx, npart, True,
+                                                  box, inv_box, inv2rs, coef, umax)
         else:
             if quadrupole:
-                ax, ay, az, ph = _sum_nodes(x, y, z, nodes, nn, True, False, False, half_box,
-                                            box, inv2rs, table, du)
+                ax, ay, az, ph = _sum_nodes(x, y, z, nodes, nn, True, False, box, inv_box,
+                                            inv2rs, coef, umax)
             else:
-                ax, ay, az, ph = _sum_nodes(x, y, z, nodes, nn, False, False, False, half_box,
-                                            box, inv2rs, table, du)
+                ax, ay, az, ph = _sum_nodes(x, y, z, nodes, nn, False, False, box, inv_box,
+                                            inv2rs, coef, umax)
             bx, by, bz, bp, nint = _sum_particles(x, y, z, hi, me, parts, pidx, npart, False,
-                                                  False, half_box, box, inv2rs, table, du)
+                                                  box, inv_box, inv2rs, coef, umax)
         acc[i, 0] += ax + bx
         acc[i, 1] += ay + by
         acc[i, 2] += az + bz
@@ -472,13 +502,13 @@ def _sum_lists(t0, t1, tpos, tsoft, tself, nodes, nn, parts, pidx, npart, remote
 @nb.njit(cache=True, fastmath=True, error_model="numpy")
 def _walk_each(t0, t1, k, tpos, tsoft, taold, tself, nodei, nodef, spos, smass, ssoft,
                criterion, theta2, thetamax2, alpha, G, quadrupole, periodic, half_box, box,
-               split, inv2rs, rcut2, table, du, acc, pot, ninter, exports, nexport):
+               split, inv2rs, rcut2, coef, umax, acc, pot, ninter, exports, nexport):
     """Each target t0 <= i < t1 walks the subtree of node k on its own."""
     for i in range(t0, t1):
         fx, fy, fz, fp, n1, nexp = _walk_one(
             i, tpos[i, 0], tpos[i, 1], tpos[i, 2], tsoft[i], alpha * taold[i], tself[i], k,
             nodei[k, NI_NEXT], nodei, nodef, spos, smass, ssoft, criterion, theta2, thetamax2,
-            G, quadrupole, periodic, half_box, box, split, inv2rs, rcut2, table, du, exports,
+            G, quadrupole, periodic, half_box, box, split, inv2rs, rcut2, coef, umax, exports,
             nexport[i])
         acc[i, 0] += fx
         acc[i, 1] += fy
@@ -491,7 +521,7 @@ def _walk_each(t0, t1, k, tpos, tsoft, taold, tself, nodei, nodef, spos, smass, 
 @nb.njit(cache=True, parallel=True, fastmath=True, error_model="numpy")
 def tree_walk(tpos, tsoft, taold, tself, tfirst, gstart, nodei, nodef, spos, smass, ssoft,
               criterion, theta, theta_max, alpha, G, quadrupole, periodic, box, split, rs, rcut,
-              table, du, nchunks, acc, pot, ninter, exports, nexport):
+              coef, umax, nchunks, acc, pot, ninter, exports, nexport):
     """Accelerations and potentials at the targets ``tpos`` from the tree's particles.
 
     ``tself[i]`` is the tree index of target i (skipped as a source), -1 for none.
@@ -596,7 +626,7 @@ def tree_walk(tpos, tsoft, taold, tself, tfirst, gstart, nodei, nodef, spos, sma
                                 or nrem == LIST_REMOTE):
                             _sum_lists(t0, t1, tpos, tsoft, tself, nodes, nn, parts, pidx,
                                        npart, remote, nrem, quadrupole, periodic, half_box,
-                                       box, split, inv2rs, table, du, acc, pot, ninter,
+                                       box, split, inv2rs, coef, umax, acc, pot, ninter,
                                        exports, nexport)
                             nn = 0
                             npart = 0
@@ -702,10 +732,10 @@ def tree_walk(tpos, tsoft, taold, tself, tfirst, gstart, nodei, nodef, spos, sma
                             _walk_each(t0, t1, k, tpos, tsoft, taold, tself, nodei, nodef, spos,
                                        smass, ssoft, criterion, theta2, thetamax2, alpha, G,
                                        quadrupole, periodic, half_box, box, split, inv2rs,
-                                       rcut2, table, du, acc, pot, ninter, exports, nexport)
+                                       rcut2, coef, umax, acc, pot, ninter, exports, nexport)
                         k = nodei[k, NI_NEXT]
                 _sum_lists(t0, t1, tpos, tsoft, tself, nodes, nn, parts, pidx, npart, remote,
-                           nrem, quadrupole, periodic, half_box, box, split, inv2rs, table, du,
+                           nrem, quadrupole, periodic, half_box, box, split, inv2rs, coef, umax,
                            acc, pot, ninter, exports, nexport)
                 if top > ue:
                     if t1 - t0 == 1 or ntask + 2 > tasks.shape[0]:
@@ -713,7 +743,7 @@ def tree_walk(tpos, tsoft, taold, tself, tfirst, gstart, nodei, nodef, spos, sma
                             _walk_each(t0, t1, subtrees[u], tpos, tsoft, taold, tself, nodei,
                                        nodef, spos, smass, ssoft, criterion, theta2, thetamax2,
                                        alpha, G, quadrupole, periodic, half_box, box, split,
-                                       inv2rs, rcut2, table, du, acc, pot, ninter, exports,
+                                       inv2rs, rcut2, coef, umax, acc, pot, ninter, exports,
                                        nexport)
                     else:  # the two halves, each with the kept subtrees
                         mid = (t0 + t1) // 2
@@ -788,10 +818,11 @@ def walk_settings(criterion=0, theta=0.5, theta_max=1.0, alpha=0.005, G=1.0, qua
     """The opening criterion, multipole order and TreePM split (``rs`` > 0, nodes skipped
     beyond ``rcut`` r_s) of a walk, as :func:`walk_groups` takes them."""
     split = rs > 0
-    table, du = split_table(0.5 * rcut * 1.05) if split else (np.zeros((2, 4)), 1.0)
+    umax = 0.5 * rcut * 1.05  # u = s / (2 r_s) a little beyond the cut
+    coef = split_coefficients(umax) if split else np.zeros(SPLIT_DEGREE + 1)
     return dict(criterion=int(criterion), theta=float(theta), theta_max=float(theta_max),
                 alpha=float(alpha), G=float(G), quadrupole=bool(quadrupole), split=split,
-                rs=float(rs), rcut=float(rcut * rs), table=table, du=du)
+                rs=float(rs), rcut=float(rcut * rs), coef=coef, umax=umax)
 
 
 def walk_groups(tree, tpos, tsoft, taold, tself, tfirst, group_key, settings,
@@ -816,7 +847,7 @@ def walk_groups(tree, tpos, tsoft, taold, tself, tfirst, group_key, settings,
               target_groups(np.asarray(group_key)[order]), tree.nodei, tree.nodef, tree.pos,
               tree.mass, tree.soft, s["criterion"], s["theta"], s["theta_max"], s["alpha"],
               s["G"], s["quadrupole"], tree.periodic, tree.box, s["split"], s["rs"], s["rcut"],
-              s["table"], s["du"], WALK_CHUNKS_PER_THREAD * nb.get_num_threads(), acc, pot, ninter,
+              s["coef"], s["umax"], WALK_CHUNKS_PER_THREAD * nb.get_num_threads(), acc, pot, ninter,
               exports, nexport)
     out = []
     for a in (acc, pot, ninter, exports, nexport):
