@@ -469,7 +469,8 @@ def _sum_lists(t0, t1, tpos, tsoft, tself, nodes, nn, parts, pidx, npart, remote
         z = tpos[i, 2]
         hi = tsoft[i]
         me = tself[i]
-        # the flags as constants, so that LLVM vectorises the sums
+        # the flags as constants, so that LLVM vectorises the sums (and drops the
+        # periodic wrap of an isolated system)
         if split:
             if quadrupole:
                 ax, ay, az, ph = _sum_nodes(x, y, z, nodes, nn, True, True, box, inv_box,
@@ -479,13 +480,18 @@ def _sum_lists(t0, t1, tpos, tsoft, tself, nodes, nn, parts, pidx, npart, remote
                                             inv2rs, coef, umax)
             bx, by, bz, bp, nint = _sum_particles(x, y, z, hi, me, parts, pidx, npart, True,
                                                   box, inv_box, inv2rs, coef, umax)
-        else:
+        elif not periodic:
             if quadrupole:
-                ax, ay, az, ph = _sum_nodes(x, y, z, nodes, nn, True, False, box, inv_box,
+                ax, ay, az, ph = _sum_nodes(x, y, z, nodes, nn, True, False, 0.0, 0.0,
                                             inv2rs, coef, umax)
             else:
-                ax, ay, az, ph = _sum_nodes(x, y, z, nodes, nn, False, False, box, inv_box,
+                ax, ay, az, ph = _sum_nodes(x, y, z, nodes, nn, False, False, 0.0, 0.0,
                                             inv2rs, coef, umax)
+            bx, by, bz, bp, nint = _sum_particles(x, y, z, hi, me, parts, pidx, npart, False,
+                                                  0.0, 0.0, inv2rs, coef, umax)
+        else:  # periodic without the TreePM split (tests only: runs need PMGRID there)
+            ax, ay, az, ph = _sum_nodes(x, y, z, nodes, nn, quadrupole, False, box, inv_box,
+                                        inv2rs, coef, umax)
             bx, by, bz, bp, nint = _sum_particles(x, y, z, hi, me, parts, pidx, npart, False,
                                                   box, inv_box, inv2rs, coef, umax)
         acc[i, 0] += ax + bx
