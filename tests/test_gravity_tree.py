@@ -88,3 +88,36 @@ def test_softening_kernel_is_continuous_and_newtonian_beyond_h():
     assert np.allclose(dw[5:-5], (r * f)[5:-5], rtol=1e-3)
     # Plummer-equivalent: phi(0) = -G m / eps with h = 2.8 eps
     assert softened_potential_factor(0.0, h) == pytest.approx(-2.8 / h)
+
+
+@pytest.mark.parametrize("case", ["plummer geometric", "plummer relative", "periodic treepm",
+                                  "isolated treepm"])
+def test_grouped_walk_uses_exactly_the_nodes_of_each_targets_own_walk(plummer, case):
+    """Groups of one target take every decision alone (the per-target walk); the default
+    groups of up to GROUP_SIZE neighbours must give the same interactions per target
+    and the same forces up to the order of the sums."""
+    from gadgetpy.gravity.tree import walk_groups, walk_settings
+
+    pos, mass, soft = plummer
+    periodic = case == "periodic treepm"
+    if periodic:
+        pos = np.random.default_rng(2).random((len(pos), 3))
+        soft = soft * 0.1
+    g = TreeGravity(pos, mass, soft, periodic=periodic, box=1.0 if periodic else 0.0)
+    n = len(pos)
+    idx = np.arange(n)
+    a0, _, _ = g.accelerations(pos, soft, target_index=idx, criterion=0, theta=0.5)
+    settings = walk_settings(criterion=0 if case == "plummer geometric" else 1,
+                             alpha=0.005, rs=0.02 if "treepm" in case else 0.0)
+    aold = np.linalg.norm(a0, axis=1)
+    tself = g.index_of[idx]
+    out = {}
+    for name, key in (("grouped", g.group_of[tself]), ("alone", np.arange(n))):
+        acc, pot, ninter, _, _ = walk_groups(g, pos, soft, aold, tself, np.zeros(n, np.int64),
+                                             key, settings)
+        out[name] = acc, pot, ninter
+    assert np.bincount(g.group_of).max() > 16  # the groups are groups
+    assert np.array_equal(out["grouped"][2], out["alone"][2])
+    scale = np.abs(out["alone"][0]).max()
+    assert np.abs(out["grouped"][0] - out["alone"][0]).max() < 1e-12 * scale
+    assert np.abs(out["grouped"][1] - out["alone"][1]).max() < 1e-12 * np.abs(out["alone"][1]).max()
