@@ -12,8 +12,8 @@ import numpy as np
 from ..errors import ParameterError
 from ..tree.octree import Tree, sort_order
 from .softening import KERNEL_SUPPORT
-from .tree import (GROUP_NODE, GROUP_SIZE, group_of_particles, node_moments, pack_nodes, walk_groups,
-                   walk_settings)
+from .tree import (GROUP_NODE, GROUP_SIZE, group_of_particles, node_moments, pack_nodes,
+                   walk_groups, walk_settings)
 
 LEAF_SIZE = 8
 
