@@ -112,11 +112,11 @@ def test_grouped_walk_uses_exactly_the_nodes_of_each_targets_own_walk(plummer, c
     aold = np.linalg.norm(a0, axis=1)
     tself = g.index_of[idx]
     out = {}
-    for name, key in (("grouped", g.group_of[tself]), ("alone", np.arange(n))):
+    for name, key in (("grouped", g.group_keys(tself)), ("alone", np.arange(n))):
         acc, pot, ninter, _, _ = walk_groups(g, pos, soft, aold, tself, np.zeros(n, np.int64),
                                              key, settings)
         out[name] = acc, pot, ninter
-    assert np.bincount(g.group_of).max() > 16  # the groups are groups
+    assert np.bincount(g.group_keys(tself)).max() > 16  # the groups are groups
     assert np.array_equal(out["grouped"][2], out["alone"][2])
     scale = np.abs(out["alone"][0]).max()
     assert np.abs(out["grouped"][0] - out["alone"][0]).max() < 1e-12 * scale

@@ -26,8 +26,8 @@ import numpy as np
 
 from ..tree.keys import BITS
 from ..tree.octree import Tree
-from .tree import (GROUP_NODE, combine_children, group_of_particles, node_moments, pack_nodes,
-                   walk_groups, walk_settings)
+from .tree import (combine_children, node_moments, pack_nodes, target_group_keys, walk_groups,
+                   walk_settings)
 
 MAX_EXPORTS = 64
 
@@ -120,9 +120,10 @@ class DistributedTree:
         lt = Tree(lpos, keys, cube[0], cube[1], leaf_size, periodic, box, force_level=level)
         lm, lcom, lS, lh = node_moments(lt.nnodes, lt.start, lt.count, lt.next, lt.leaf, lpos,
                                         lmass, lsoft)
-        # the walk group of each local particle (input order): the small node it lies in
-        self.group_of = np.empty(n, np.int64)
-        self.group_of[order] = group_of_particles(lt.start[lt.groups(GROUP_NODE)], n)
+        # for the walk groups: the local tree and each local particle's place in it
+        self.local_tree = lt
+        self.local_index = np.empty(n, np.int64)
+        self.local_index[order] = np.arange(n)
         # this rank's level-L cells ("pieces") and their summaries
         pk = np.flatnonzero((lt.level == level) & (lt.count > 0))
         cells = keys[lt.start[pk]] >> shift if pk.size else np.zeros(0, np.int64)
@@ -306,7 +307,9 @@ class DistributedTree:
         comm = self.comm
         settings = walk_settings(criterion, theta, theta_max, alpha, G, quadrupole, rs, rcut)
         tself = self.self_index[local_index]
-        group = self.group_of[local_index]
+        lt = self.local_tree
+        group = target_group_keys(lt.start, lt.count, lt.parent, self.local_index[local_index],
+                                  lt.npart)
         tpos = positions
         m = len(local_index)
         first = np.zeros(m, np.int64)

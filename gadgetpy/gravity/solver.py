@@ -12,8 +12,8 @@ import numpy as np
 from ..errors import ParameterError
 from ..tree.octree import Tree, sort_order
 from .softening import KERNEL_SUPPORT
-from .tree import (GROUP_NODE, GROUP_SIZE, group_of_particles, node_moments, pack_nodes,
-                   walk_groups, walk_settings)
+from .tree import (GROUP_SIZE, node_moments, pack_nodes, target_group_keys, walk_groups,
+                   walk_settings)
 
 LEAF_SIZE = 8
 
@@ -59,8 +59,11 @@ class TreeGravity:
         # tree index of each source (to skip self-interaction of targets that are sources)
         self.index_of = np.empty_like(order)
         self.index_of[order] = np.arange(order.size)
-        # the walk group of each source: the small tree node it lies in
-        self.group_of = group_of_particles(t.start[t.groups(GROUP_NODE)], order.size)
+
+    def group_keys(self, tself):
+        """The walk group of each target (tree indices ``tself``)."""
+        t = self.tree
+        return target_group_keys(t.start, t.count, t.parent, tself, t.npart)
 
     def accelerations(self, targets, target_soft, *, target_index=None, aold=None,
                       criterion=0, theta=0.5, theta_max=1.0, alpha=0.005, G=1.0,
@@ -71,7 +74,7 @@ class TreeGravity:
         m = targets.shape[0]
         if target_index is not None:
             tself = self.index_of[target_index]
-            group = self.group_of[tself]
+            group = self.group_keys(tself)
         else:  # targets that are not sources: in groups as they come
             tself = np.full(m, -1, np.int64)
             group = np.arange(m) // GROUP_SIZE

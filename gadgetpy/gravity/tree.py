@@ -187,9 +187,9 @@ NI_NEXT, NI_START, NI_COUNT, NI_OWNER = 0, 1, 2, 3
 NF_COM, NF_MASS, NF_HALF, NF_HMAX, NF_CENTER, NF_BMIN, NF_BMAX, NF_S = 0, 3, 4, 5, 6, 9, 12, 15
 NODE_FLOATS = 24  # 21 used; three 64-byte cache lines per node
 
-# Targets walk the tree in groups of up to GROUP_SIZE neighbours (pieces of a node of
-# at most GROUP_NODE particles): the group settles once what it can settle for all its
-# targets; see tree_walk.
+# Targets walk the tree in groups of up to GROUP_SIZE neighbours (pieces of a node that
+# holds at most GROUP_NODE targets): the group settles once what it can settle for all
+# its targets; see tree_walk.
 GROUP_SIZE = 64
 GROUP_NODE = 128
 # Safety margins of the group's decisions (relative, and absolute in units of the largest
@@ -863,7 +863,16 @@ def walk_groups(tree, tpos, tsoft, taold, tself, tfirst, group_key, settings,
     return tuple(out)
 
 
-def group_of_particles(group_first, n):
-    """The walk group of each of the n particles of a tree, from the first particles of
-    its groups (:meth:`gadgetpy.tree.octree.Tree.groups`, in tree order)."""
-    return np.searchsorted(np.sort(group_first), np.arange(n), side="right") - 1
+def target_group_keys(start, count, parent, tree_index, n):
+    """The walk group of each target, given by its index in a tree of n particles (node
+    arrays ``start``, ``count``, ``parent``): the largest node that holds at most
+    GROUP_NODE of the targets, so that sparse targets (the active particles of a step)
+    still come in full groups."""
+    tree_index = np.asarray(tree_index, dtype=np.int64)
+    mark = np.zeros(n + 1, np.int64)
+    mark[tree_index + 1] = 1
+    below = np.cumsum(mark)  # targets among the particles before each index
+    held = below[start + count] - below[start]
+    big = held > GROUP_NODE
+    top = (held > 0) & ~big & np.where(parent >= 0, big[np.maximum(parent, 0)], True)
+    return np.searchsorted(np.sort(start[top]), tree_index, side="right") - 1
