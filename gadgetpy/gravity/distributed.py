@@ -120,8 +120,9 @@ class DistributedTree:
         lt = Tree(lpos, keys, cube[0], cube[1], leaf_size, periodic, box, force_level=level)
         lm, lcom, lS, lh = node_moments(lt.nnodes, lt.start, lt.count, lt.next, lt.leaf, lpos,
                                         lmass, lsoft)
-        # for the walk groups: the local tree and each local particle's place in it
-        self.local_tree = lt
+        # for the walk groups: the local tree's particle ranges and parents (not the whole
+        # tree: the walk reads only the packed records) and each local particle's place
+        self.local_nodes = (lt.start, lt.count, lt.parent)
         self.local_index = np.empty(n, np.int64)
         self.local_index[order] = np.arange(n)
         # this rank's level-L cells ("pieces") and their summaries
@@ -307,9 +308,8 @@ class DistributedTree:
         comm = self.comm
         settings = walk_settings(criterion, theta, theta_max, alpha, G, quadrupole, rs, rcut)
         tself = self.self_index[local_index]
-        lt = self.local_tree
-        group = target_group_keys(lt.start, lt.count, lt.parent, self.local_index[local_index],
-                                  lt.npart)
+        group = target_group_keys(*self.local_nodes, self.local_index[local_index],
+                                  self.local_index.size)
         tpos = positions
         m = len(local_index)
         first = np.zeros(m, np.int64)
