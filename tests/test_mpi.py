@@ -43,6 +43,14 @@ SCENES["star_formation"] = ("parameterfiles/cooling_box.yml",
                             "dict(GridSize=6, UniformHydrogenDensity=1.0, InitGasTemp=1.0e4, "
                             "BoxSize=2.0e4, TimeMax=0.25, MaxSizeTimestep=0.01, DesNumNgb=32, "
                             "Physics=['hydro', 'cooling', 'star_formation', 'winds', 'metals'])")
+# Spitzer conduction from a 1e8 K slab into 1e7 K gas (n_e = 1e-3 cm^-3, saturated at the
+# faces): heat exchanged with inactive neighbours across ranks, three time bins
+SCENES["conduction"] = ("parameterfiles/conduction_slab.yml",
+                        "dict(GridSize=10, SlabDensity=5.7e-6, SlabColdEnergy=2.1e5, "
+                        "SlabHotEnergy=2.1e6, ConductionConductivity='spitzer', BoxSize=100.0, "
+                        "HubbleParam=0.7, TimeMax=0.004, MaxSizeTimestep=0.001, DesNumNgb=32, "
+                        "UnitLength_in_cm=3.085678e21, UnitMass_in_g=1.989e43, "
+                        "UnitVelocity_in_cm_per_s=1e5, TimeBetSnapshot=0.002)")
 TOLERANCE = {"cooling_sinks": 1e-8}
 
 
@@ -78,7 +86,7 @@ def test_particles_agree_across_rank_counts(runs):
     for n in (2, 4):
         other, _ = runs[n]
         assert np.array_equal(ref["ids"], other["ids"])
-        for field in ("pos", "vel", "rho", "h"):
+        for field in ("pos", "vel", "rho", "h", "u"):
             if field not in ref.files:
                 continue
             assert ref[field].shape == other[field].shape, (n, field)

@@ -190,6 +190,19 @@ class Hydro:
         ws.ghost_slots = slot[g:]
         return ws
 
+    def neighbour_work_set(self, p, fields: dict) -> WorkSet:
+        """A work set over the local gas (arrays ``fields``, name -> local array, with
+        "pos" and "h") and every ghost that is a neighbour (r < max(h_i, h_j)) of any local
+        gas particle, active or not: for loops whose targets are not only the active
+        particles (conduction's exchange with inactive neighbours). Collective."""
+        ghosts = None
+        if self.comm.size > 1:
+            g = p.ngas
+            hmax = float(p.smoothing_length.max()) if g else 0.0
+            ghosts = Ghosts(self.comm, np.ascontiguousarray(p.pos[:g]), p.smoothing_length,
+                            hmax, self.periodic, self.box)
+        return self._work_set(p, fields, ghosts)
+
     def _allow_growth(self, h_local, active) -> float:
         """The ghost margin for this rank's targets: their largest search radius with room
         to grow (infinite on one rank, where there are no ghosts)."""
@@ -381,17 +394,31 @@ class Hydro:
         """Advance the thermal variable of gas particles ``idx`` by ``dt``."""
         thermal = getattr(p, self.form.field)
         rate = getattr(p, self.form.rate_field)
-        new = thermal[idx] + rate[idx] * dt
+        self._store_thermal(p, idx, thermal[idx] + rate[idx] * dt)
+
+    def add_specific_energy(self, p, idx: np.ndarray, du: np.ndarray) -> None:
+        """Add ``du`` (physical specific energy) to gas ``idx`` now, to the integrated and
+        the predicted thermal variable alike (an exchange between particles, such as
+        conduction's, whose sum over particles must stay zero in the energies)."""
+        rho = np.maximum(p.density[idx], 1e-300) * self.a3inv
+        change = self.form.from_internal_energy(du, rho, self.gamma)  # linear in u
+        self._store_thermal(p, idx, getattr(p, self.form.field)[idx] + change)
+        pred = p.thermal_pred[idx] + change
+        self._floor_thermal(pred, p.density[idx])
+        p.thermal_pred[idx] = pred
+
+    def _store_thermal(self, p, idx, new) -> None:
+        """Set the integrated thermal variable of ``idx`` to ``new``, raised to the floor;
+        the floor's applications and the energy it adds are counted (logged)."""
         before = new.copy()
         bad = self._floor_thermal(new, p.density[idx])
         if bad.any():
-            # the floor changes the state: count it and the energy it adds (logged)
             rho = np.maximum(p.density[idx][bad], 1e-300) * self.a3inv
             du = (self.form.internal_energy(new[bad], rho, self.gamma)
                   - self.form.internal_energy(np.maximum(before[bad], 0.0), rho, self.gamma))
             self.floor_energy += float(np.sum(p.mass[idx][bad] * du))
             self.clamp_count += int(bad.sum())
-        thermal[idx] = new
+        getattr(p, self.form.field)[idx] = new
 
     def _floor_thermal(self, thermal, rho) -> np.ndarray:
         """Raise ``thermal`` to the floor (MinEgySpec, MinGasTemp, or zero); returns the mask

@@ -16,6 +16,7 @@ GENERATORS = {
     "shock_cloud": "gadgetpy.ics.shock_cloud",
     "cold_collapse": "gadgetpy.ics.cold_collapse",
     "uniform_box": "gadgetpy.ics.uniform_box",
+    "conduction_slab": "gadgetpy.ics.conduction_slab",
     "cooling_sphere": "gadgetpy.ics.cooling_sphere",
     "disk_galaxy": "gadgetpy.ics.disk_galaxy",
     "rotating_halo": "gadgetpy.ics.rotating_halo",
