@@ -73,6 +73,7 @@ FIELD_UNITS: dict[str, FieldUnits | None] = {
     "VelocityCurl": None,
     "CoolingHeatingEnergy": None,
     "MachNumber": None,
+    "EnergyDissipationRate": FieldUnits(-1, 1, 3, 0, 0),  # physical energy / time
     "CoolingTime": FieldUnits(1, 0, -1, 0, -1),  # internal time L/V (h^-1 in comoving runs)
 }
 
