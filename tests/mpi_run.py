@@ -14,6 +14,7 @@ p=sim.p; g=p.ngas
 data={"ids":p.ids.copy(),"pos":p.pos.copy(),"vel":p.vel.copy(),"mass":p.mass.copy()}
 gas={"gids":p.ids[:g].copy()}
 if g: gas.update(rho=p.density.copy(), h=p.smoothing_length.copy(), u=sim.hydro.internal_energy(p))
+if g and p.has("mach_number"): gas.update(mach=p.mach_number.copy())
 allp=c.mpi.gather((data,gas),root=0) if c.size>1 else [(data,gas)]
 if c.rank==0:
     m={k:np.concatenate([d[0][k] for d in allp]) for k in allp[0][0]}

@@ -51,6 +51,12 @@ SCENES["conduction"] = ("parameterfiles/conduction_slab.yml",
                         "HubbleParam=0.7, TimeMax=0.004, MaxSizeTimestep=0.001, DesNumNgb=32, "
                         "UnitLength_in_cm=3.085678e21, UnitMass_in_g=1.989e43, "
                         "UnitVelocity_in_cm_per_s=1e5, TimeBetSnapshot=0.002)")
+# the shock finder on two colliding streams (Mach 3 shocks): the pre-shock state each
+# particle carries and the largest estimate during its passage
+SCENES["shock_finder"] = ("parameterfiles/sod.yml",
+                          "dict(GridSize=12, ShockTubeLeft=[1.0, 2.0, 0.6], "
+                          "ShockTubeRight=[1.0, -2.0, 0.6], Physics=['hydro', 'shock_finder'], "
+                          "TimeMax=0.04, TimeBetSnapshot=0.02)")
 TOLERANCE = {"cooling_sinks": 1e-8}
 
 
@@ -86,7 +92,7 @@ def test_particles_agree_across_rank_counts(runs):
     for n in (2, 4):
         other, _ = runs[n]
         assert np.array_equal(ref["ids"], other["ids"])
-        for field in ("pos", "vel", "rho", "h", "u"):
+        for field in ("pos", "vel", "rho", "h", "u", "mach"):
             if field not in ref.files:
                 continue
             assert ref[field].shape == other[field].shape, (n, field)

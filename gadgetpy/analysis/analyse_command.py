@@ -15,6 +15,10 @@ combined into one curve: ``<base>_multiplicity.png`` and ``.csv``.
 run's ``sfr.txt`` against the Hernquist & Springel (2003) fit
 (:mod:`gadgetpy.analysis.star_formation_history`): ``<base>_sfh.png`` and ``.csv``.
 
+``mach``: the distribution of shock Mach numbers weighted by the energy they dissipate
+(:mod:`gadgetpy.analysis.shock_statistics`): ``<base>_mach.png`` and ``.csv`` per
+snapshot, and one picture of several.
+
 ``lya``: the Lyman-alpha forest along sight lines (:mod:`gadgetpy.analysis.lyman_alpha`):
 ``<base>_lya.png`` (the transmission along the first lines; with ``--compare`` the
 second run along the same lines and the difference, the seed's "identical lines of
@@ -40,7 +44,9 @@ ANALYSES = {"lya": "the Lyman-alpha forest: optical depth and flux along sight l
             "multiplicity": "the multiplicity function of cosmic star formation from FoF "
             "catalogues with GroupSFR: g(M), s(M), g s, boxes at one redshift combined",
             "sfh": "the star formation rate density through time, from a snapshot's stars and "
-            "the run's sfr.txt, against the Hernquist & Springel (2003) fit"}
+            "the run's sfr.txt, against the Hernquist & Springel (2003) fit",
+            "mach": "the distribution of shock Mach numbers weighted by the energy they "
+            "dissipate, from a run with the shock_finder effect"}
 
 
 def analyse_parser() -> CommandParser:
@@ -104,6 +110,18 @@ def analyse_parser() -> CommandParser:
     sfh.add_argument("--bins", type=int, default=20, help="bins in time, other runs "
                      "(default %(default)s)")
     sfh.add_argument("--out", metavar="BASE", help="prefix of the outputs")
+    mach = sub.add_parser("mach", help=ANALYSES["mach"], description=ANALYSES["mach"])
+    mach.error = p.error
+    mach.add_argument("snapshots", nargs="+", metavar="SNAPSHOT", help="snapshot files, sets "
+                      "or snapdirs of a run with shock_finder (one table and picture each)")
+    mach.add_argument("--mmin", type=float, default=1.0, help="lowest Mach number (default "
+                      "%(default)s)")
+    mach.add_argument("--mmax", type=float, default=1000.0, help="highest (default "
+                      "%(default)s)")
+    mach.add_argument("--bins", type=int, default=30, help="logarithmic bins (default "
+                      "%(default)s)")
+    mach.add_argument("--out", metavar="BASE", help="prefix of the picture of several "
+                      "snapshots together")
     return p
 
 
@@ -121,6 +139,10 @@ def analyse_command(argv) -> int:
         from .sfh_command import sfh_command
 
         return sfh_command(args)
+    if args.analysis == "mach":
+        from .mach_command import mach_command
+
+        return mach_command(args)
     if args.lines < 1 or args.pixels < 16:
         raise UserError("gadgetpy analyse lya: --lines must be >= 1 and --pixels >= 16")
     return _lya(args)

@@ -47,7 +47,7 @@ from ..io.fields import SnapshotField
 from .base import Effect, ParticleField
 
 PARAMETERS = [
-    Param("ShockFinderCrossingWidth", "float", 2.0, "f_h: the shock crosses a particle in "
+    Param("ShockFinderCrossingWidth", "float", 1.0, "f_h: the shock crosses a particle in "
           "f_h h_1 / (M c_1), h_1 and c_1 its pre-shock smoothing length and sound speed "
           "(Pfrommer et al. 2006)", low=0.01, high=100.0, group="shock_finder"),
     Param("ShockFinderMinMach", "float", 1.3, "smallest Mach number reported as a shock",
@@ -161,12 +161,12 @@ class ShockFinder(Effect):
             return
         g = self.gamma
         entropy, rate, c, h, rho, div = self._state(sim, gas)
-        in_zone = (div < 0.0) & (rate > 0.0)
         mach = mach_numbers(rate, p.preshock_entropy[gas], p.preshock_sound_speed[gas],
                             p.preshock_smoothing_length[gas], g, self.width)
+        in_zone = (div < 0.0) & (rate > 0.0) & (mach >= self.min_mach)
         best = np.where(in_zone, np.maximum(p.shock_mach_max[gas], mach), 0.0)
         p.shock_mach_max[gas] = best
-        p.mach_number[gas] = np.where(best >= self.min_mach, best, 0.0)
+        p.mach_number[gas] = best
         p.energy_dissipation_rate[gas] = np.where(
             rate > 0.0, p.mass[gas] * rho ** (g - 1.0) / (g - 1.0) * rate, 0.0)
         outside = gas[~in_zone]  # the pre-shock state follows the particle

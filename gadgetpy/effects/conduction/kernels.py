@@ -12,48 +12,17 @@ import math
 import numba as nb
 import numpy as np
 
+from ...hydro.forces import lowest_neighbour_bin
 from ...hydro.kernels import kernel_dw
 from ...tree.walk import group_leaves, nearest, point_box_dist2
 
 
-@nb.njit(cache=True, parallel=True)
-def _mark_neighbours(groups, active, pos, h, nnodes, start, count, nxt, leaf, bmin, bmax,
-                     node_h, periodic, box, nchunks, marked):
-    half_box = 0.5 * box
-    per = (groups.size + nchunks - 1) // nchunks
-    for t in nb.prange(nchunks):
-        for g in range(t * per, min(groups.size, (t + 1) * per)):
-            s, e, buf, nl = group_leaves(groups[g], start, count, active, pos, h, 1.0, nnodes,
-                                         nxt, leaf, bmin, bmax, node_h, True, periodic, box)
-            if nl < 0:
-                continue
-            for i in range(s, e):
-                if not active[i]:
-                    continue
-                hi = h[i]
-                for c in range(nl):
-                    k = buf[c]
-                    rk = max(hi, node_h[k])
-                    if point_box_dist2(pos[i, 0], pos[i, 1], pos[i, 2], bmin, bmax, k, periodic,
-                                       box, half_box) >= rk * rk:
-                        continue
-                    for j in range(start[k], start[k] + count[k]):
-                        dx = nearest(pos[i, 0] - pos[j, 0], periodic, box, half_box)
-                        dy = nearest(pos[i, 1] - pos[j, 1], periodic, box, half_box)
-                        dz = nearest(pos[i, 2] - pos[j, 2], periodic, box, half_box)
-                        r2 = dx * dx + dy * dy + dz * dz
-                        if r2 < hi * hi or r2 < h[j] * h[j]:
-                            marked[t, j] = 1
-
-
-def neighbours_of(tree, active, pos, h, node_h, *, periodic, box, max_group=32):
-    """Mask of the particles that are neighbours of an ``active`` one (or active)."""
-    nchunks = max(1, nb.get_num_threads())
-    marked = np.zeros((nchunks, h.size), np.int8)
-    _mark_neighbours(tree.groups(max_group), active, pos, h, tree.nnodes, tree.start,
-                     tree.count, tree.next, tree.leaf, tree.bmin, tree.bmax, node_h, periodic,
-                     float(box), nchunks, marked)
-    return (marked.max(axis=0) > 0) | active
+def neighbours_of(tree, active, pos, h, node_h, *, periodic, box):
+    """Mask of the particles that are neighbours of an ``active`` one (or active): those
+    the timestep limiter's search finds an active neighbour for."""
+    lowest = lowest_neighbour_bin(tree, active, np.zeros(h.size, np.int8), pos, h, node_h,
+                                  periodic=periodic, box=box)
+    return (lowest < 127) | active
 
 
 @nb.njit(cache=True, parallel=True)
