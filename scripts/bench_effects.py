@@ -4,8 +4,8 @@ pays nothing: the SPH step with and without each effect.
 
     NUMBA_NUM_THREADS=1 python scripts/bench_effects.py [--grid 20] [--steps 10] [--repeats 3]
 
-The scene is the conduction slab (parameterfiles/conduction_slab.yml: GridSize^3 gas
-particles at rest, a hot slab, a constant conductivity), every particle active at every
+The scene is the conduction slab (ICGenerator conduction_slab: GridSize^3 gas particles
+at rest, a hot slab; a constant conductivity where conduction is on), every particle active at every
 step (MaxSizeTimestep below every criterion), run with Physics [hydro], [hydro,
 conduction], [hydro, shock_finder] and [hydro, conduction, shock_finder]. From each
 run's timings.txt: the SPH step (density + hydro forces), the effects' hooks, and the
@@ -36,18 +36,20 @@ def one_run(physics, grid, steps, out):
     from gadgetpy.run import simulate
 
     dt = 2.5e-4
-    extra = {}
+    scene = dict(ICGenerator="conduction_slab", GridSize=grid, Physics=physics,
+                 Periodic=True, BoxSize=1.0, UnitLength_in_cm=1.0, UnitMass_in_g=1.0,
+                 UnitVelocity_in_cm_per_s=1.0, TimeBegin=0.0, TimeMax=dt * steps,
+                 MaxSizeTimestep=dt, TimeOfFirstSnapshot=0.0, TimeBetSnapshot=1.0,
+                 DesNumNgb=32, OutputDir=out, OverwriteOutput=True)
     if "conduction" in physics:
-        extra = dict(ConductionConductivity="constant", ConductionCoefficient=0.1)
-    simulate(os.path.join(ROOT, "parameterfiles", "conduction_slab.yml"), GridSize=grid,
-             Physics=physics, TimeMax=dt * steps, MaxSizeTimestep=dt, OutputDir=out,
-             OverwriteOutput=True, TimeBetSnapshot=1.0, DesNumNgb=32, **extra)
+        scene.update(ConductionConductivity="constant", ConductionCoefficient=0.1)
+    simulate(scene)
     rows = np.loadtxt(os.path.join(out, "timings.txt"), ndmin=2)
     with open(os.path.join(out, "timings.txt"), encoding="utf-8") as f:
         names = f.readline().lstrip("#").split()
     col = {n: k for k, n in enumerate(names)}
     psteps = float(rows[:, col["active"]].sum())
-    assert len(rows) == steps and psteps == steps * grid**3, "not every particle was active"
+    assert psteps == len(rows) * grid**3, "not every particle was active at every step"
     us = 1e6 / psteps
     return {"SPH": us * float((rows[:, col["density"]] + rows[:, col["hydro"]]).sum()),
             "effects": us * float(rows[:, col["effects"]].sum()),
@@ -70,7 +72,7 @@ def main(argv=None):
             results[name] = {k: float(np.median([r[k] for r in runs])) for k in runs[0]}
     base = results["hydro"]["step"]
     lines = [f"conduction slab, {args.grid}^3 = {args.grid**3} gas particles, all active, "
-             f"{args.steps} steps, median of {args.repeats} (NUMBA_NUM_THREADS="
+             f"{args.steps}+ steps, median of {args.repeats} (NUMBA_NUM_THREADS="
              f"{os.environ.get('NUMBA_NUM_THREADS', 'default')})",
              f"{'Physics':>34} {'SPH us':>8} {'effects us':>11} {'step us':>8} {'/ hydro':>8}"
              "   (per gas particle per step)"]

@@ -69,7 +69,7 @@ def entropy_jump(mach, gamma):
 @nb.njit(cache=True)
 def _mach_numbers(target, gamma, out):
     """Solve (f_A(M) - 1) M = target for M in [1, MAX_MACH] by bisection in ln M
-    (60 halvings: M to 1e-16 relative)."""
+    (44 halvings of ln 1e4: M to 5e-13 relative)."""
     top = np.log(MAX_MACH)
     for i in range(target.size):
         t = target[i]
@@ -77,7 +77,7 @@ def _mach_numbers(target, gamma, out):
             out[i] = 0.0
             continue
         lo, hi = 0.0, top
-        for _ in range(60):
+        for _ in range(44):
             mid = 0.5 * (lo + hi)
             m = np.exp(mid)
             if (entropy_jump(m, gamma) - 1.0) * m < t:
@@ -161,9 +161,13 @@ class ShockFinder(Effect):
             return
         g = self.gamma
         entropy, rate, c, h, rho, div = self._state(sim, gas)
-        mach = mach_numbers(rate, p.preshock_entropy[gas], p.preshock_sound_speed[gas],
-                            p.preshock_smoothing_length[gas], g, self.width)
-        in_zone = (div < 0.0) & (rate > 0.0) & (mach >= self.min_mach)
+        converging = (div < 0.0) & (rate > 0.0)
+        mach = np.zeros(gas.size)
+        c_gas = gas[converging]
+        mach[converging] = mach_numbers(rate[converging], p.preshock_entropy[c_gas],
+                                        p.preshock_sound_speed[c_gas],
+                                        p.preshock_smoothing_length[c_gas], g, self.width)
+        in_zone = converging & (mach >= self.min_mach)
         best = np.where(in_zone, np.maximum(p.shock_mach_max[gas], mach), 0.0)
         p.shock_mach_max[gas] = best
         p.mach_number[gas] = best
