@@ -57,6 +57,11 @@ SCENES["shock_finder"] = ("parameterfiles/sod.yml",
                           "dict(GridSize=12, ShockTubeLeft=[1.0, 2.0, 0.6], "
                           "ShockTubeRight=[1.0, -2.0, 0.6], Physics=['hydro', 'shock_finder'], "
                           "TimeMax=0.04, TimeBetSnapshot=0.02)")
+# cosmic rays from the supernovae of that box: the CR pressure in the forces, losses
+SCENES["cosmic_rays"] = ("parameterfiles/cooling_box.yml",
+                         "dict(GridSize=6, UniformHydrogenDensity=1.0, InitGasTemp=1.0e4, "
+                         "BoxSize=2.0e4, TimeMax=0.1, MaxSizeTimestep=0.01, DesNumNgb=32, "
+                         "Physics=['hydro', 'cooling', 'star_formation', 'cosmic_rays'])")
 TOLERANCE = {"cooling_sinks": 1e-8}
 
 
