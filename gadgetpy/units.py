@@ -14,6 +14,8 @@ BOLTZMANN_CGS = _c.k_B.cgs.value
 PROTONMASS_CGS = _c.m_p.cgs.value
 HUBBLE_CGS = 1.0e7 / 3.085678e24  # 100 km/s/Mpc in 1/s (h = 1), GADGET's HUBBLE
 HYDROGEN_MASSFRAC = 0.76  # X, GADGET's HYDROGEN_MASSFRAC
+#: mean molecular weight of fully ionised primordial gas
+MU_IONISED = 4.0 / (8.0 - 5.0 * (1.0 - HYDROGEN_MASSFRAC))
 
 
 @dataclass(frozen=True)
@@ -67,5 +69,5 @@ class Units:
     def temperature_from_internal_energy(self, u, gamma: float, mu: float | None = None):
         """Temperature (K) of gas with specific internal energy ``u`` (internal units)."""
         if mu is None:
-            mu = 4.0 / (8.0 - 5.0 * (1.0 - HYDROGEN_MASSFRAC))  # fully ionised primordial gas
+            mu = MU_IONISED
         return (gamma - 1.0) * u * self.velocity_cm_s**2 * mu * PROTONMASS_CGS / BOLTZMANN_CGS

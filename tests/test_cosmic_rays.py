@@ -364,3 +364,42 @@ def _tube_fields(scene, grid, left=TUBE_LEFT):
                        "ParticleIDs": parts.ids[:g], "InternalEnergy": u,
                        "CR_C0": np.where(pos[:, 0] < 0.5, c_left, 0.0),
                        "CR_q0": np.full(g, 1.0e3)}}
+
+
+def test_shock_efficiency_of_the_thermal_leakage_model():
+    """zeta(M, T): 0 below M = 2.24 (alpha_inj >= 3), growing with M and saturating at
+    CRShockMaxEfficiency from M ~ 4-5; cooler post-shock gas injects more (a larger share
+    of its Maxwellian lies above x_inj p_th in the relativistic range)."""
+    from gadgetpy.effects.cosmic_rays.effect import shock_efficiency
+
+    mach = np.array([1.5, 2.2, 2.5, 3.0, 4.0, 10.0, 100.0])
+    for T in (1e6, 1e7, 1e8):
+        z = shock_efficiency(mach, T, 3.5, 0.5)
+        assert z[0] == z[1] == 0.0
+        assert np.all(np.diff(z) >= 0) and z[-2] == z[-1] == 0.5
+    assert shock_efficiency(3.0, 1e6, 3.5, 0.5) > shock_efficiency(3.0, 1e8, 3.5, 0.5) > 0
+
+
+def test_mach_10_shock_puts_a_third_of_its_dissipation_into_cosmic_rays(tmp_path):
+    """Colliding flows make Mach-10 shocks (24^3, shock_finder + cosmic_rays, no losses):
+    zeta(10) = 0.5 at the shock centre, and over the whole shock zone (whose leading
+    particles report lower Mach numbers while the shock crosses them, and whose
+    unflagged particles inject nothing) 0.36 of the dissipated energy (measured: 5.41 of
+    15.0; the dissipated energy is taken as the thermal gain plus what went into CRs)
+    goes into cosmic rays; kinetic + thermal + CR energy is conserved to 3e-3 (measured
+    1.5e-3, against 4.5e-4 for the same shocks without CRs: the CR energy follows the
+    density through the invariants while the forces of its pressure are integrated by the
+    leapfrog, a second discretisation of the same work)."""
+    from test_shock_finder import shock_scene
+
+    scene, _ = shock_scene(10.0, 24, tmp_path,
+                           Physics=["hydro", "shock_finder", "cosmic_rays"], CRLosses=False,
+                           TimeBetStatistics=0.0)
+    simulate(scene)
+    e = read_energy(tmp_path)
+    from_shocks = e["cr_from_shocks"][-1]
+    dissipated = e["thermal"][-1] - e["thermal"][0] + from_shocks
+    assert 0.3 < from_shocks / dissipated < 0.5
+    total = e["kinetic"] + e["thermal"] + e["cosmic_rays"]
+    assert abs(total[-1] - total[0]) < 3e-3 * total[0]
+    assert e["cosmic_rays"][-1] >= from_shocks  # then compressed further behind the shock

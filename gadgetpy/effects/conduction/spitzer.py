@@ -23,12 +23,10 @@ import math
 import numpy as np
 from astropy import constants as _c
 
-from ...units import BOLTZMANN_CGS, HYDROGEN_MASSFRAC, PROTONMASS_CGS
+from ...units import BOLTZMANN_CGS, HYDROGEN_MASSFRAC, MU_IONISED, PROTONMASS_CGS
 
 ELECTRON_MASS_CGS = _c.m_e.cgs.value
 ELECTRON_CHARGE_CGS = _c.e.esu.value
-#: mean molecular weight of fully ionised primordial gas
-MU_IONISED = 4.0 / (8.0 - 5.0 * (1.0 - HYDROGEN_MASSFRAC))
 #: free electrons per unit gas mass, in units of 1/m_p (n_e = rho ELECTRONS_PER_MP / m_p)
 ELECTRONS_PER_MP = HYDROGEN_MASSFRAC + 0.5 * (1.0 - HYDROGEN_MASSFRAC)
 #: the saturation constant of JSD04 eq. 9

@@ -23,6 +23,11 @@ formalism), as a second fluid that the gas carries.
   step, eps_SN = beta u_SN / (1 - beta) per unit stellar mass (SH03, the same u_SN as
   the multiphase model), is added to its population at its cut, or at
   ``CRInjectionCut`` where it has none yet.
+- **Injection at shocks** (with ``shock_finder``): diffusive shock acceleration turns
+  zeta(M, T_2) (:func:`shock_efficiency`, thermal leakage with ``CRShockInjectionMomentum``,
+  capped at ``CRShockMaxEfficiency``) of the energy a shocked particle dissipates over
+  its step from thermal energy into cosmic rays, at the particle's cut (``cr_from_shocks``
+  in energy.txt).
 - **Energies**: energy.txt gets ``cosmic_rays`` (the population's energy now),
   ``cr_injected`` (energy from supernovae so far) and ``cr_escaped`` (the part of the
   hadronic losses that left as gamma rays and neutrinos), so that thermal + kinetic +
@@ -41,7 +46,7 @@ import numpy as np
 from ...config.param import Param
 from ...errors import ParameterError
 from ...io.fields import SnapshotField
-from ...units import HYDROGEN_MASSFRAC, PROTONMASS_CGS
+from ...units import BOLTZMANN_CGS, HYDROGEN_MASSFRAC, MU_IONISED, PROTONMASS_CGS
 from ..base import Effect, ParticleField
 from .losses import MP_C2, Losses
 from .spectrum import Spectrum
@@ -60,7 +65,51 @@ PARAMETERS = [
           low=0.0, high=1.0, group="cosmic_rays"),
     Param("CRLosses", "bool", True, "apply the Coulomb and hadronic losses",
           group="cosmic_rays"),
+    Param("CRShockInjectionMomentum", "float", 3.5, "x_inj: diffusive shock acceleration "
+          "injects the post-shock protons above x_inj times their thermal momentum "
+          "(thermal leakage; with shock_finder)", low=0.0, low_open=True, group="cosmic_rays"),
+    Param("CRShockMaxEfficiency", "float", 0.5, "the largest fraction of the energy a shock "
+          "dissipates that goes into cosmic rays (the saturation of the efficiency at "
+          "strong shocks; 0 switches shock injection off)", low=0.0, high=1.0,
+          group="cosmic_rays"),
 ]
+
+
+def shock_efficiency(mach, temperature, x_inj, zeta_max, gamma=5.0 / 3.0):
+    """zeta(M, T_2): the fraction of the energy a shock of Mach number M dissipates that
+    diffusive shock acceleration puts into cosmic rays, in the thermal-leakage picture
+    (EPJS07 sec. 5): the post-shock Maxwellian of protons at T_2 continues above
+    q_inj = x_inj p_th (p_th = sqrt(2 k T_2 / m_p c^2)) as the test-particle power law of
+    slope alpha_inj = (r + 2)/(r - 1), r the compression, whose energy density is set
+    against the dissipated thermal energy eps_2 (1 - 1/f_A(M)); capped at ``zeta_max``
+    (reached from M ~ 4 on) and 0 where alpha_inj >= 3 (M < 2.24), as the power law then
+    holds a negligible share."""
+    from scipy.special import beta as _beta
+    from scipy.special import betainc
+
+    mach = np.asarray(mach, dtype=np.float64)
+    temperature = np.asarray(temperature, dtype=np.float64)
+    m2 = mach * mach
+    r = (gamma + 1.0) * m2 / ((gamma - 1.0) * m2 + 2.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        alpha = (r + 2.0) / (r - 1.0)
+        ok = (mach > 1.0) & (alpha > 2.0) & (alpha < 3.0) & (temperature > 0)
+        al = np.where(ok, alpha, 2.5)
+        p_th = np.sqrt(2.0 * BOLTZMANN_CGS * np.where(ok, temperature, 1.0) / MP_C2)
+        q = x_inj * p_th
+        a, b = 0.5 * (al - 2.0), 0.5 * (3.0 - al)
+        incomplete = betainc(a, b, 1.0 / (1.0 + q * q)) * _beta(a, b)
+        energy = (0.5 * incomplete + q ** (1.0 - al) * (np.sqrt(1.0 + q * q) - 1.0)) / (al - 1.0)
+        # per proton of the post-shock gas: C_inj = (4 / sqrt(pi)) x^2 e^(-x^2) q^alpha / p_th
+        eps_cr = 4.0 / np.sqrt(np.pi) * x_inj**2 * np.exp(-x_inj**2) * q**al / p_th * energy * MP_C2
+        # the post-shock thermal energy per proton, k T_2 / ((gamma - 1) mu X), and the
+        # dissipated part of it, 1 - 1/f_A(M)
+        per_proton = (1.0 / (HYDROGEN_MASSFRAC * (gamma - 1.0))
+                      * BOLTZMANN_CGS * temperature / MU_IONISED)
+        pressure = (2.0 * gamma * m2 - (gamma - 1.0)) / (gamma + 1.0)
+        dissipated = per_proton * (1.0 - r**gamma / pressure)
+        zeta = np.where(ok & (dissipated > 0), eps_cr / dissipated, 0.0)
+    return np.minimum(zeta, zeta_max)
 
 
 class CosmicRays(Effect):
@@ -72,7 +121,7 @@ class CosmicRays(Effect):
         SnapshotField("CR_q0", "cr_q0"),
         SnapshotField("CosmicRayPressure", "cr_c0", read_from_ics=False),
     )
-    energy_columns = ("cosmic_rays", "cr_injected", "cr_escaped")
+    energy_columns = ("cosmic_rays", "cr_injected", "cr_escaped", "cr_from_shocks")
 
     def __init__(self, params, units, comm):
         super().__init__(params, units, comm)
@@ -86,6 +135,8 @@ class CosmicRays(Effect):
         self.sn_fraction = params.CRSupernovaFraction
         self.hadronic_heating = params.CRHadronicHeatingFraction
         self.apply_losses = bool(params.CRLosses)
+        self.x_inj = params.CRShockInjectionMomentum
+        self.zeta_max = params.CRShockMaxEfficiency
         self.gamma = params.AdiabaticIndex
         h = units.hubble_param
         self.rho_cgs = units.density_cgs * h * h
@@ -96,6 +147,7 @@ class CosmicRays(Effect):
         self.energy_unit = MP_C2 / (self.rho_cgs * self.u_cgs)
         self.injected = 0.0  # this rank's energy from supernovae (internal units)
         self.escaped = 0.0  # this rank's hadronic losses that left the gas
+        self.from_shocks = 0.0  # this rank's thermal energy turned into CRs at shocks
 
     # --- the population ------------------------------------------------------------------
     def spectra(self, p, gas, a3inv):
@@ -145,6 +197,8 @@ class CosmicRays(Effect):
         dt = sim.step_time(gas)
         if self.apply_losses:
             self._lose(sim, gas, dt)
+        if p.has("mach_number") and self.zeta_max > 0:
+            self._shock_injection(sim, gas, dt)
         if p.has("star_formation_rate") and self.sn_fraction > 0:
             sf = sim.effect("star_formation")
             eps_sn = sf.model.beta * sf.model.u_sn / (1.0 - sf.model.beta) / self.u_cgs
@@ -152,6 +206,25 @@ class CosmicRays(Effect):
             energy = self.sn_fraction * eps_sn * formed
             self.add_energy(p, gas, energy, hydro.a3inv)
             self.injected += float(np.sum(energy))
+
+    def _shock_injection(self, sim, gas, dt) -> None:
+        """Diffusive shock acceleration at the shocks the shock finder reports: zeta(M, T)
+        of the energy the particle dissipates over its step leaves its thermal energy for
+        its cosmic rays (never more than the thermal energy above the floor)."""
+        p = sim.p
+        hydro = sim.hydro
+        shocked = p.mach_number[gas] > 0
+        gas, dt = gas[shocked], dt[shocked]
+        if gas.size == 0:
+            return
+        u = hydro.specific_energy(p, gas)
+        T = (self.gamma - 1.0) * MU_IONISED * PROTONMASS_CGS / BOLTZMANN_CGS * u * self.u_cgs
+        zeta = shock_efficiency(p.mach_number[gas], T, self.x_inj, self.zeta_max, self.gamma)
+        energy = zeta * p.energy_dissipation_rate[gas] * dt
+        energy = np.minimum(energy, np.maximum(u - hydro.min_u, 0.0) * p.mass[gas])
+        hydro.set_specific_energy(p, gas, u - energy / p.mass[gas])
+        self.add_energy(p, gas, energy, hydro.a3inv)
+        self.from_shocks += float(np.sum(energy))
 
     def add_energy(self, p, gas, energy, a3inv) -> None:
         """Add ``energy`` (internal units, per particle) to the populations of ``gas`` at
@@ -216,16 +289,16 @@ class CosmicRays(Effect):
         rho = np.maximum(p.density[gas], 1e-300) * a3inv
         energy = float(np.sum(self.energy_density(p, gas, a3inv) * p.mass[gas] / rho))
         return {"cosmic_rays": energy, "cr_injected": self.injected,
-                "cr_escaped": self.escaped}
+                "cr_escaped": self.escaped, "cr_from_shocks": self.from_shocks}
 
     def config_flags(self) -> dict:
         return {"COSMIC_RAYS": 1}
 
     def restart_state(self) -> dict:
-        return {"energy": [self.injected, self.escaped]}
+        return {"energy": [self.injected, self.escaped, self.from_shocks]}
 
     def restore_state(self, state: dict) -> None:
-        self.injected, self.escaped = state["energy"]
+        self.injected, self.escaped, self.from_shocks = state["energy"]
 
 
 EFFECT = CosmicRays
