@@ -403,3 +403,36 @@ def test_mach_10_shock_puts_a_third_of_its_dissipation_into_cosmic_rays(tmp_path
     total = e["kinetic"] + e["thermal"] + e["cosmic_rays"]
     assert abs(total[-1] - total[0]) < 3e-3 * total[0]
     assert e["cosmic_rays"][-1] >= from_shocks  # then compressed further behind the shock
+
+
+def test_snapshots_and_the_cosmic_ray_map(tmp_path):
+    """The TimeBegin snapshot of the CR tube: CosmicRayPressure is 2 and
+    CosmicRaySpecificEnergy / InternalEnergy = eps_cr / eps_th = (~3 x 2) / (1.5 x 1) ~ 4
+    in the left gas (nearly relativistic CRs), 0 in the right; gadgetpy plot draws the projected
+    ratio of CR to thermal energy."""
+    import subprocess
+    import sys
+
+    import h5py
+
+    _cr_tube(tmp_path, grid=12, t=0.01)
+    snap = tmp_path / "snapshot_000.hdf5"
+    with h5py.File(snap) as f:
+        g = f["PartType0"]
+        x = g["Coordinates"][:, 0]
+        ratio = g["CosmicRaySpecificEnergy"][...] / g["InternalEnergy"][...]
+        pcr = g["CosmicRayPressure"][...]
+        rho = g["Density"][...]
+        u = g["InternalEnergy"][...]
+    left = x < 0.5
+    s = Spectrum(2.5)
+    eps_over_p = float(s.energy(1.0, 1e3) / s.pressure(1.0, 1e3))  # 3 - 7e-4 at q = 1e3
+    # at the SPH density of the lattice (1 to 1e-3)
+    np.testing.assert_allclose(ratio[left], eps_over_p * pcr[left] / (rho[left] * u[left]),
+                               rtol=1e-5)
+    np.testing.assert_allclose(pcr[left], 2.0, rtol=2e-3)
+    assert np.all(ratio[~left] == 0)
+    res = subprocess.run([sys.executable, "-m", "gadgetpy", "plot", str(snap)],
+                         capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    assert (tmp_path / "snapshot_000_cosmic_rays.png").stat().st_size > 10000

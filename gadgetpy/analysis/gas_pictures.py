@@ -25,7 +25,7 @@ PC_CM = 3.085678e18
 MSUN_G = 1.989e33
 #: the gas datasets the pictures use (those a snapshot has)
 GAS_FIELDS = ("Coordinates", "Masses", "SmoothingLength", "InternalEnergy", "Density",
-              "ElectronAbundance", "Metallicity")
+              "ElectronAbundance", "Metallicity", "CosmicRaySpecificEnergy")
 PHASE_BINS = (120, 100)
 
 
@@ -144,7 +144,8 @@ def gas_pictures(prefix, chunks, frame: Frame) -> tuple[list, list]:
                 else mass_total / f.box**3)
     # --- pass 2: the maps' sums and the phase diagram's ranges; the projected mass is
     # the surface density and the denominator of every weighted mean
-    sums = {k: None for k in ("column", "t_w", "z_w", "xray")}
+    sums = {k: None for k in ("column", "t_w", "z_w", "xray", "cr_w", "u_w")}
+    cosmic_rays = "CosmicRaySpecificEnergy" in have and "InternalEnergy" in have
 
     def add(key, value):
         sums[key] = value if sums[key] is None else sums[key] + value
@@ -171,7 +172,20 @@ def gas_pictures(prefix, chunks, frame: Frame) -> tuple[list, list]:
                     add("xray", projected_sums(pos[hot], lum[hot], h[hot], **opts)[0])
             if metals:
                 add("z_w", projected_sums(pos, m, h, c["Metallicity"], **opts)[1])
+        if cosmic_rays:  # the projected CR and thermal energies
+            add("cr_w", projected_sums(pos, m, h, c["CosmicRaySpecificEnergy"], **opts)[1])
+            add("u_w", projected_sums(pos, m, h, c["InternalEnergy"], **opts)[1])
     xray = sums["xray"] is not None
+    if cosmic_rays:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = np.where(sums["u_w"] > 0, sums["cr_w"] / sums["u_w"], 0.0)
+        if np.any(ratio > 0):
+            written.append(map_png(f"{prefix}_cosmic_rays.png", ratio, ext, cmap="magma",
+                                   label="log10 E_CR / E_th (projected energies)",
+                                   title=f"cosmic-ray to thermal energy, {f.stamp}",
+                                   decades=4, **f.labels))
+        else:
+            notes.append("no cosmic rays in the gas yet: no cosmic-ray map")
     written.append(_surface_density_png(prefix, sums["column"], ext, f))
     if f.unit_free:
         notes.append("the scene has no physical units (UnitLength_in_cm, UnitMass_in_g, "

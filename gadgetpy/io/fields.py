@@ -74,6 +74,10 @@ FIELD_UNITS: dict[str, FieldUnits | None] = {
     "CoolingHeatingEnergy": None,
     "MachNumber": None,
     "EnergyDissipationRate": FieldUnits(-1, 1, 3, 0, 0),  # physical energy / time
+    "CosmicRayPressure": FieldUnits(-3, 1, 2, 0, 2),  # physical
+    "CosmicRaySpecificEnergy": FieldUnits(0, 0, 2, 0, 0),  # as InternalEnergy
+    "CR_C0": None,  # cm^-3 (physical density in internal units)^(-(alpha+2)/3)
+    "CR_q0": None,
     "CoolingTime": FieldUnits(1, 0, -1, 0, -1),  # internal time L/V (h^-1 in comoving runs)
 }
 

@@ -120,6 +120,7 @@ class CosmicRays(Effect):
         SnapshotField("CR_C0", "cr_c0"),
         SnapshotField("CR_q0", "cr_q0"),
         SnapshotField("CosmicRayPressure", "cr_c0", read_from_ics=False),
+        SnapshotField("CosmicRaySpecificEnergy", "cr_c0", read_from_ics=False),
     )
     energy_columns = ("cosmic_rays", "cr_injected", "cr_escaped", "cr_from_shocks")
 
@@ -279,8 +280,11 @@ class CosmicRays(Effect):
     def snapshot_values(self, sim) -> dict:
         p = sim.p
         gas = np.arange(p.ngas)
+        a3inv = sim.hydro.a3inv
+        rho = np.maximum(p.density[gas], 1e-300) * a3inv
         return {"CR_C0": p.cr_c0.copy(), "CR_q0": p.cr_q0.copy(),
-                "CosmicRayPressure": self.pressure(p, gas, sim.hydro.a3inv)}
+                "CosmicRayPressure": self.pressure(p, gas, a3inv),
+                "CosmicRaySpecificEnergy": self.energy_density(p, gas, a3inv) / rho}
 
     def energies(self, sim) -> dict:
         p = sim.p
