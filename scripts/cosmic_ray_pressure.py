@@ -87,9 +87,10 @@ def main(argv=None):
     h = ax.hist2d(np.log10(delta[pos]), np.log10(ratio[pos]), bins=60, weights=mass[pos],
                   cmap="viridis", cmin=1e-30)
     fig.colorbar(h[3], ax=ax, label="gas mass per bin [1e10 Msun/h]")
-    mid = [np.sqrt(float(r["delta_low"]) * float(r["delta_high"])) for r in rows]
-    ax.plot(np.log10(mid), np.log10([float(r["ratio_median"]) for r in rows]), "w-o", ms=3,
-            label="median")
+    shown = [r for r in rows if float(r["ratio_median"]) > 0]
+    mid = [np.sqrt(float(r["delta_low"]) * float(r["delta_high"])) for r in shown]
+    ax.plot(np.log10(mid), np.log10([float(r["ratio_median"]) for r in shown]), "w-o", ms=3,
+            label="median (of all gas in the bin, where it is > 0)")
     ax.set_xlabel("log10 gas overdensity rho / <rho>")
     ax.set_ylabel("log10 P_CR / P_th")
     z = 1.0 / a - 1.0
