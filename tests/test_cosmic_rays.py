@@ -224,7 +224,9 @@ def _tube_states(sim, left):
     c3 = np.sqrt((g5 * exact["pth3"] + 4 / 3 * exact["pcr3"]) / exact["rho3"])
     lo, contact = 0.5 + (exact["u"] - c3) * t, 0.5 + exact["u"] * t
     shock = 0.5 + exact["shock_speed"] * t
-    three = (x > lo + (contact - lo) / 3) & (x < contact - (contact - lo) / 3)
+    # the half of region 3 next to the rarefaction: the gas that started within a few h
+    # of the initial jump (with SPH's start-up error in its entropy) is next to the contact
+    three = (x > lo + 0.1 * (contact - lo)) & (x < lo + 0.5 * (contact - lo))
     two = (x > contact + 0.3 * (shock - contact)) & (x < contact + 0.7 * (shock - contact))
     got = {"rho3": np.median(p.density[three]), "p3": np.median((pth + pcr)[three]),
            "u": np.median(p.vel[:g, 0][three]), "rho2": np.median(p.density[two]),
@@ -241,11 +243,15 @@ def test_shock_tube_with_cosmic_rays_against_the_two_fluid_solution(tmp_path):
     CR energy is conserved to 1e-4, and the states of region 3 and of the post-shock gas
     (rho, total P, v) deviate from the two-fluid solution as those of a pure-gas tube of
     the same left pressure (P = 3) deviate from its exact solution, to 5 %. The
-    deviations themselves (measured: CR tube rho3 +9.6 %, P3 +14 %, v -10 %, rho2 and P2
-    -14 %; the pure-gas tube alike) are this resolution's: SPH's start from a pressure
-    jump on one lattice, not the coupling (the CR sound speed is right to 1 %:
-    test_cosmic_ray_pressure_sets_the_sound_speed); the issue's 5 % against the exact
-    solution needs a finer tube than the default suite can afford."""
+    deviations themselves (measured, CR tube: rho3 +9.6 %, P3 +14 %, v -9.4 %, rho2
+    -9.6 %, P2 -15 %; pure gas: +7.4, +12.7, -6.1, -9.0, -13.3 %) are standard SPH's at a
+    contact of equal density and unequal entropy: a spurious pressure blip holds the
+    total pressure in front of the contact above the one behind it (1.9 against 1.4 in
+    the pure-gas tube), so that the rarefaction expands too little. They do not shrink
+    from 32^3 to 48^3 (+7.3 % in rho3) and halve with 64 neighbours (+4 %): the issue's
+    5 % against the exact solution needs a treatment of contacts (pressure-entropy SPH or
+    artificial conduction) that the core SPH does not have, not the CR coupling (the CR
+    sound speed is right to 1 %: test_cosmic_ray_pressure_sets_the_sound_speed)."""
     sim, _ = _cr_tube(tmp_path / "cr", grid=32, t=0.12, ngb=32)
     got, want, three, pth, pcr = _tube_states(sim, TUBE_LEFT)
     rho3 = sim.p.density[three]
