@@ -172,6 +172,18 @@ def cmd_check(argv) -> int:
     print(f"# {args.params}: valid, {len(sources)} parameters ({counts['file']} from the file, "
           f"{counts['--set']} from --set, {derived} derived, {counts['default']} defaults); "
           f"Physics: [{', '.join(params.Physics)}]")
+    from .io.memory import particle_counts, predicted_peak_mib
+
+    n = particle_counts(params)
+    if n is None:
+        print("# memory: the particle numbers are not known before the run (no initial "
+              "conditions to read): no prediction")
+    else:
+        one = predicted_peak_mib(params, n)
+        print(f"# memory: {n[0]} gas and {n[1]} other particles: peak about {one:.0f} MiB on "
+              f"one rank, {predicted_peak_mib(params, n, 8):.0f} MiB per rank on 8 "
+              f"(a fit to this machine kind's runs, docs/speed/memory.txt; ghosts and "
+              f"imbalance not counted)")
     return 0
 
 

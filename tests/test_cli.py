@@ -292,3 +292,35 @@ def test_the_first_run_after_installing_says_it_compiles(tmp_path):
     assert _kernels_compiled_before(str(tmp_path))
     sort_order(np.random.default_rng(1).random((64, 3)))  # compiles (or loads) the tree
     assert _kernels_compiled_before()
+
+
+@pytest.mark.parametrize("scene, sets", [
+    ("sod", ["GridSize=24", "TimeMax=0.004"]),
+    ("treepm_box", ["NumParticles=40000", "TimeMax=0.002"]),
+    ("halo_1e10", ["NumGasParticles=3000", "NumHaloParticles=3000", "TimeMax=0.002"]),
+])
+def test_check_predicts_the_memory_of_a_run(scene, sets, tmp_path):
+    """gadgetpy check's predicted peak against the peak the run's memory.txt measures, in
+    processes of their own (scripts/bench_memory.py lists more: 0.96-1.14 out of the fit)."""
+    import re
+    import subprocess
+    import sys
+
+    import numpy as np
+
+    path = os.path.join(ROOT, "parameterfiles", f"{scene}.yml")
+    args = [a for s in sets for a in ("--set", s)]
+    env = dict(os.environ, NUMBA_NUM_THREADS="1")
+    check = subprocess.run([sys.executable, "-m", "gadgetpy", "check", path, *args],
+                           capture_output=True, text=True, env=env)
+    assert check.returncode == 0, check.stderr
+    predicted = float(re.search(r"peak about (\d+) MiB on one rank", check.stdout).group(1))
+    # a first run compiles the kernels it has not cached yet, and compiling raises the
+    # high-water mark: measure the second
+    for out in (tmp_path / "warm", tmp_path):
+        run = subprocess.run([sys.executable, "-m", "gadgetpy", path, "--quiet", "--set",
+                              f"OutputDir={out}", *args], capture_output=True, text=True,
+                             env=env)
+        assert run.returncode == 0, run.stderr
+    measured = np.loadtxt(tmp_path / "memory.txt", ndmin=2)[:, 5].max()
+    assert predicted == pytest.approx(measured, rel=0.2)

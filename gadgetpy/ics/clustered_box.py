@@ -39,3 +39,8 @@ def generate(params):
     parts = Particles(np.ones(n, np.int8), pos, np.zeros((n, 3)),
                       np.full(n, params.BoxMass / n), np.arange(1, n + 1))
     return parts, np.zeros(0), {"Time": params.TimeBegin, "BoxSize": box}
+
+
+def particle_counts(params):
+    """(gas, other) particle numbers: NumParticles collisionless particles."""
+    return 0, int(params.NumParticles)

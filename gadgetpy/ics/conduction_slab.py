@@ -63,3 +63,8 @@ def slab_solution(x, t, box, diffusivity, u_cold, u_hot, images=3):
         hi = 0.75 * box + k * box
         u += 0.5 * (u_hot - u_cold) * (erf((x - lo) / width) - erf((x - hi) / width))
     return u
+
+
+def particle_counts(params):
+    """(gas, other) particle numbers: the GridSize^3 lattice of gas."""
+    return int(params.GridSize) ** 3, 0

@@ -701,3 +701,10 @@ def generate(params, comm=None):
                     nsample=params.NSample or None, gas_temperature=params.InitGasTemp,
                     gamma=params.AdiabaticIndex, glass=params.GlassFile, where=where,
                     comm=comm)
+
+
+def particle_counts(params):
+    """(gas, dark matter) particle numbers of the ICs: GridSize^3 of each kind with ICGas,
+    GridSize^3 dark matter without."""
+    n = int(params.GridSize) ** 3
+    return (n, n) if params.ICGas else (0, n)

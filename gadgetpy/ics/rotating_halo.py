@@ -181,3 +181,8 @@ def generate(params):
                       np.concatenate([np.full(len(p), m) for _, p, _, m in kinds]),
                       np.arange(1, ptype.size + 1))
     return parts, u, {"Time": params.TimeBegin, "BoxSize": 0.0}
+
+
+def particle_counts(params):
+    """(gas, dark matter) particle numbers."""
+    return int(params.NumGasParticles), int(params.NumHaloParticles)

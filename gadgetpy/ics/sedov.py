@@ -54,3 +54,8 @@ def generate(params):
     parts = Particles(np.zeros(npart, np.int8), pos, np.zeros((npart, 3)), mass,
                       np.arange(1, npart + 1))
     return parts, u, {"Time": params.TimeBegin, "BoxSize": box}
+
+
+def particle_counts(params):
+    """(gas, other) particle numbers: the GridSize^3 lattice of gas."""
+    return int(params.GridSize) ** 3, 0
