@@ -169,9 +169,6 @@ def cmd_check(argv) -> int:
     sources = list(params.sources.values())
     counts = {s: sources.count(s) for s in ("file", "--set", "default")}
     derived = len(sources) - sum(counts.values())  # set from another key (e.g. PMGridPerICGrid)
-    print(f"# {args.params}: valid, {len(sources)} parameters ({counts['file']} from the file, "
-          f"{counts['--set']} from --set, {derived} derived, {counts['default']} defaults); "
-          f"Physics: [{', '.join(params.Physics)}]")
     from .io.memory import particle_counts, predicted_peak_mib
 
     n = particle_counts(params)
@@ -184,6 +181,9 @@ def cmd_check(argv) -> int:
               f"one rank, {predicted_peak_mib(params, n, 8):.0f} MiB per rank on 8 "
               f"(a fit to this machine kind's runs, docs/speed/memory.txt; ghosts and "
               f"imbalance not counted)")
+    print(f"# {args.params}: valid, {len(sources)} parameters ({counts['file']} from the file, "
+          f"{counts['--set']} from --set, {derived} derived, {counts['default']} defaults); "
+          f"Physics: [{', '.join(params.Physics)}]")
     return 0
 
 
