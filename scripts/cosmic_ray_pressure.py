@@ -20,34 +20,22 @@ Runs go to OUT/runs/<scene>_G<grid>/ (not committed).
 
 from __future__ import annotations
 
-import argparse
 import csv
-import glob
 import os
 import sys
 
 import numpy as np
 
-from scene_runs import ROOT, run_scene
+from scene_runs import ROOT, series_box_snapshots
 
 sys.path.insert(0, ROOT)
 from gadgetpy.snapshot import Snapshot  # noqa: E402
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--out", default=os.path.join(ROOT, "docs", "cosmic_rays"))
-    ap.add_argument("--scene", default="Q1")
-    ap.add_argument("--grid", type=int, default=24)
-    ap.add_argument("--plots-only", action="store_true")
-    args = ap.parse_args(argv)
-    run_dir = os.path.join(args.out, "runs", f"{args.scene}_G{args.grid}")
-    if not args.plots_only:
-        wall, steps = run_scene(args.scene, run_dir, {
-            "GridSize": args.grid, "Physics": "[gravity, hydro, shock_finder, cosmic_rays]",
-            "FoFAtSnapshots": "false", "PowerSpectrumAtSnapshots": "false"})
-        print(f"{args.scene} G{args.grid}: {wall:.0f} s, {steps} steps")
-    last = sorted(glob.glob(os.path.join(run_dir, "snapshot_*.hdf5")))[-1]
+    args, snapshots = series_box_snapshots("cosmic_rays", "[gravity, hydro, shock_finder, cosmic_rays]", argv,
+                                           __doc__.split("\n\n")[0])
+    last = snapshots[-1]
     snap = Snapshot.read(last, types=(0,))
     gas = snap.gas
     a = float(snap.header["Time"])
@@ -69,7 +57,6 @@ def main(argv=None):
         rows.append({"delta_low": f"{lo:.4g}", "delta_high": f"{hi:.4g}",
                      "particles": int(sel.sum()), "ratio_p25": f"{q25:.4g}",
                      "ratio_median": f"{q50:.4g}", "ratio_p75": f"{q75:.4g}"})
-    os.makedirs(args.out, exist_ok=True)
     base = os.path.join(args.out, f"pressure_ratio_{args.scene}")
     with open(base + ".csv", "w", newline="", encoding="utf-8") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))

@@ -20,36 +20,23 @@ Runs go to OUT/runs/<scene>_G<grid>/ (not committed).
 
 from __future__ import annotations
 
-import argparse
 import csv
-import glob
 import os
 import subprocess
 import sys
 
 import numpy as np
 
-from scene_runs import ROOT, run_scene
+from scene_runs import ROOT, series_box_snapshots
 
 sys.path.insert(0, ROOT)
 from gadgetpy.analysis.shock_statistics import mach_distribution  # noqa: E402
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--out", default=os.path.join(ROOT, "docs", "shocks"))
-    ap.add_argument("--scene", default="Q1")
-    ap.add_argument("--grid", type=int, default=24)
-    ap.add_argument("--plots-only", action="store_true")
-    args = ap.parse_args(argv)
-    run_dir = os.path.join(args.out, "runs", f"{args.scene}_G{args.grid}")
-    if not args.plots_only:
-        wall, steps = run_scene(args.scene, run_dir, {
-            "GridSize": args.grid, "Physics": "[gravity, hydro, shock_finder]",
-            "FoFAtSnapshots": "false", "PowerSpectrumAtSnapshots": "false"})
-        print(f"{args.scene} G{args.grid}: {wall:.0f} s, {steps} steps")
-    snaps = sorted(glob.glob(os.path.join(run_dir, "snapshot_*.hdf5")))[-3:]
-    os.makedirs(args.out, exist_ok=True)
+    args, snapshots = series_box_snapshots("shocks", "[gravity, hydro, shock_finder]", argv,
+                                           __doc__.split("\n\n")[0])
+    snaps = snapshots[-3:]
     base = os.path.join(args.out, f"mach_{args.scene}")
     subprocess.run([sys.executable, "-m", "gadgetpy", "analyse", "mach", *snaps, "--out", base],
                    check=True, cwd=ROOT)

@@ -96,3 +96,27 @@ def file_units(snapshot: str) -> dict:
         return {k: float(p[k]) for k in ("UnitLength_in_cm", "UnitMass_in_g",
                                          "UnitVelocity_in_cm_per_s", "HubbleParam",
                                          "Omega0", "OmegaLambda") if k in p}
+
+
+def series_box_snapshots(doc, physics, argv=None, description=""):
+    """The command line of a figure script that runs one series box with ``physics`` (a
+    Physics list as text) into OUT/runs/<scene>_G<grid>/ (``--out`` defaults to
+    docs/<doc>; ``--scene``, ``--grid``, ``--plots-only``); returns (args, the run's
+    snapshots in order)."""
+    import argparse
+    import glob
+
+    ap = argparse.ArgumentParser(description=description)
+    ap.add_argument("--out", default=os.path.join(ROOT, "docs", doc))
+    ap.add_argument("--scene", default="Q1")
+    ap.add_argument("--grid", type=int, default=24)
+    ap.add_argument("--plots-only", action="store_true")
+    args = ap.parse_args(argv)
+    run_dir = os.path.join(args.out, "runs", f"{args.scene}_G{args.grid}")
+    if not args.plots_only:
+        wall, steps = run_scene(args.scene, run_dir, {
+            "GridSize": args.grid, "Physics": physics,
+            "FoFAtSnapshots": "false", "PowerSpectrumAtSnapshots": "false"})
+        print(f"{args.scene} G{args.grid}: {wall:.0f} s, {steps} steps")
+    os.makedirs(args.out, exist_ok=True)
+    return args, sorted(glob.glob(os.path.join(run_dir, "snapshot_*.hdf5")))
