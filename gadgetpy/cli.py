@@ -169,16 +169,21 @@ def cmd_check(argv) -> int:
     sources = list(params.sources.values())
     counts = {s: sources.count(s) for s in ("file", "--set", "default")}
     derived = len(sources) - sum(counts.values())  # set from another key (e.g. PMGridPerICGrid)
-    from .io.memory import particle_counts, predicted_peak_mib
+    from . import simulation  # noqa: F401  (what a run imports: the base of the prediction)
+    from .effects.registry import effect_modules
+    from .io.memory import particle_counts, predicted_peak_mib, resident_bytes
 
+    effect_modules(params.Physics)
+    base = resident_bytes() / 2**20  # before particle_counts may make the ICs
     n = particle_counts(params)
     if n is None:
         print("# memory: the particle numbers are not known before the run (no initial "
               "conditions to read): no prediction")
     else:
-        one = predicted_peak_mib(params, n)
+        one = predicted_peak_mib(params, n, base)
+        eight = predicted_peak_mib(params, n, base, ranks=8)
         print(f"# memory: {n[0]} gas and {n[1]} other particles: peak about {one:.0f} MiB on "
-              f"one rank, {predicted_peak_mib(params, n, 8):.0f} MiB per rank on 8 "
+              f"one rank, {eight:.0f} MiB per rank on 8 "
               f"(a fit to this machine kind's runs, docs/speed/memory.txt; ghosts and "
               f"imbalance not counted)")
     print(f"# {args.params}: valid, {len(sources)} parameters ({counts['file']} from the file, "

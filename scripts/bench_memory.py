@@ -6,7 +6,8 @@
 Each scene runs for a few steps on one rank (NUMBA_NUM_THREADS=1) in a process of its
 own; its peak resident memory is the largest ``peak_rss_mb`` of its memory.txt (the
 process's high-water mark, initial conditions included). The prediction is
-:func:`gadgetpy.io.memory.predicted_peak_mib`, whose coefficients were fitted to the first
+``gadgetpy check``'s (:func:`gadgetpy.io.memory.predicted_peak_mib`: the imports' memory
+of the checking process plus a fit), whose coefficients were fitted to the first
 runs of this list marked "yes" (treepm_box at 32768 and 262144 particles and with
 PMGRID 128; sod at 32 and 48; Q1 at 16 and 32 with [gravity, hydro] and at 32 with its
 full physics; the two haloes); the others test it. A first run that compiles kernels
@@ -66,11 +67,16 @@ def measured_peak(scene, sets, out):
 
 
 def predicted(scene, sets):
-    from gadgetpy.config import load_parameters
-    from gadgetpy.io.memory import particle_counts, predicted_peak_mib
+    """gadgetpy check's prediction, in a process of its own (it measures its imports)."""
+    import re
 
-    params = load_parameters(os.path.join(ROOT, "parameterfiles", scene + ".yml"), list(sets))
-    return predicted_peak_mib(params, particle_counts(params))
+    cmd = [sys.executable, "-m", "gadgetpy", "check",
+           os.path.join(ROOT, "parameterfiles", scene + ".yml")]
+    for s in sets:
+        cmd += ["--set", s]
+    res = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT,
+                         env=dict(os.environ, NUMBA_NUM_THREADS="1"))
+    return float(re.search(r"peak about (\d+) MiB on one rank", res.stdout).group(1))
 
 
 def main(argv=None):

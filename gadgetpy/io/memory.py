@@ -47,11 +47,14 @@ def memory_report(sim) -> dict:
 
 
 # --- the prediction before a run (``gadgetpy check``) ---------------------------------
-# Peak resident memory of one rank, fitted to runs on this machine kind (Linux x86-64,
-# the pinned stack, NUMBA_NUM_THREADS=1; scripts/bench_memory.py, docs/speed/memory.txt):
-# a fixed part by the solvers a run uses (interpreter, numpy, numba, h5py, MPI, compiled
-# kernels; with gravity the FFT plans), bytes per particle by type, bytes per PM cell.
-BASE_MIB = {"hydro": 188.0, "gravity": 202.0, "both": 220.0}
+# Peak resident memory of one rank: what the process holds once it has imported the
+# run's modules (measured by the predicting process itself, as libraries map
+# differently on different machines and installations), plus a fit to runs on this
+# machine kind (Linux x86-64, the pinned stack, NUMBA_NUM_THREADS=1;
+# scripts/bench_memory.py, docs/speed/memory.txt): a fixed part by the solvers a run uses
+# (the compiled kernels it loads, FFT plans, first work arrays), bytes per particle by
+# type, bytes per PM cell. Here the imports hold 119 MiB.
+OVERHEAD_MIB = {"hydro": 69.0, "gravity": 83.0, "both": 101.0}
 BYTES_PER_GAS = {"hydro": 599.0, "both": 715.0}  # with SPH alone; with SPH and gravity
 BYTES_PER_OTHER = 633.0  # dark matter, stars, sinks under gravity
 BYTES_PER_EFFECTS_GAS = 330.0  # cooling, star formation, winds: their fields and work
@@ -90,18 +93,19 @@ def particle_counts(params):
         return None
 
 
-def predicted_peak_mib(params, counts, ranks: int = 1) -> float:
+def predicted_peak_mib(params, counts, base_mib: float, ranks: int = 1) -> float:
     """The peak resident memory (MiB) of each of ``ranks`` ranks for a run of ``params``
     with ``counts`` = (gas, other, peak) from :func:`particle_counts`: the model above,
     or on one rank the high-water mark of making the initial conditions where that was
     measured and is higher (an IC generator's own tables can set a run's peak); ghosts
-    and imbalance not counted."""
+    and imbalance not counted. ``base_mib``: the memory of a process that has imported the
+    run's modules (``gadgetpy check`` measures its own)."""
     physics = set(params.Physics)
     hydro, gravity = "hydro" in physics, "gravity" in physics
     kind = "both" if hydro and gravity else ("hydro" if hydro else "gravity")
     gas, other = counts[0], counts[1]
     ics_peak = counts[2] if len(counts) > 2 and ranks == 1 else None
-    per_rank = BASE_MIB[kind] * 2**20
+    per_rank = (base_mib + OVERHEAD_MIB[kind]) * 2**20
     if hydro:
         per_gas = BYTES_PER_GAS[kind]
         if physics & {"cooling", "star_formation", "winds", "metals", "cosmic_rays",
