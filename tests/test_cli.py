@@ -335,3 +335,24 @@ def test_check_predicts_the_memory_of_a_run(scene, small, large, tmp_path):
     p_low, p_high = predicted(small), predicted(large)
     assert p_high - p_low == pytest.approx(high - low, rel=0.2)
     assert 1 / 1.5 < p_high / high < 1.5
+
+
+def test_memory_peak_is_the_run_s_own_when_started_from_a_large_process(tmp_path):
+    """Linux carries ru_maxrss over execve from the starting process: a run started from
+    one holding 600 MiB must still report its own peak (VmHWM), not 600 MiB."""
+    import subprocess
+    import sys
+
+    import numpy as np
+
+    held = np.ones(80_000_000)  # 610 MiB in this process
+    held[::4096] = 2.0  # touched: resident
+    scene = os.path.join(ROOT, "parameterfiles", "sedov.yml")
+    run = subprocess.run([sys.executable, "-m", "gadgetpy", scene, "--quiet", "--set",
+                          f"OutputDir={tmp_path}", "--set", "GridSize=8", "--set",
+                          "TimeMax=0.001"], capture_output=True, text=True,
+                         env=dict(os.environ, NUMBA_NUM_THREADS="1"))
+    assert run.returncode == 0, run.stderr
+    peak = np.loadtxt(tmp_path / "memory.txt", ndmin=2)[:, 5].max()
+    assert peak < 0.8 * held.nbytes / 2**20
+    del held

@@ -1,6 +1,7 @@
 """What a run's processes hold in memory, for ``memory.txt``: the resident set now
-(``/proc/self/statm``) and its high-water mark (``getrusage``'s ``ru_maxrss``), as the
-operating system counts them, which is what a batch system's memory limit is held to."""
+(``/proc/self/statm``) and its high-water mark (``VmHWM``, else ``getrusage``'s
+``ru_maxrss``), as the operating system counts them, which is what a batch system's
+memory limit is held to."""
 
 from __future__ import annotations
 
@@ -22,8 +23,18 @@ def resident_bytes() -> float:
 
 
 def peak_resident_bytes() -> float:
-    """The largest resident set size of this process so far, in bytes (ru_maxrss is in
-    kB on Linux)."""
+    """The largest resident set size of this process so far, in bytes: the high-water
+    mark of its own address space (``VmHWM`` of /proc/self/status). Not ``ru_maxrss``
+    where there is a choice: Linux carries that over ``execve`` from the process that
+    started this one, so a run started from a large process (a notebook, a test runner)
+    would report that process's memory as its own peak."""
+    try:
+        with open("/proc/self/status", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return max(float(line.split()[1]) * 1024.0, resident_bytes())
+    except (OSError, ValueError, IndexError):
+        pass
     if resource is None:
         return resident_bytes()
     return max(float(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss) * 1024.0,
