@@ -244,13 +244,13 @@ def test_shock_tube_with_cosmic_rays_against_the_two_fluid_solution(tmp_path):
     (rho, total P, v) deviate from the two-fluid solution as those of a pure-gas tube of
     the same left pressure (P = 3) deviate from its exact solution, to 5 %. The
     deviations themselves (measured, CR tube: rho3 +9.6 %, P3 +14 %, v -9.4 %, rho2
-    -9.6 %, P2 -15 %; pure gas: +7.4, +12.7, -6.1, -9.0, -13.3 %) are standard SPH's at a
-    contact of equal density and unequal entropy: a spurious pressure blip holds the
-    total pressure in front of the contact above the one behind it (1.9 against 1.4 in
-    the pure-gas tube), so that the rarefaction expands too little. They do not shrink
-    from 32^3 to 48^3 (+7.3 % in rho3) and halve with 64 neighbours (+4 %): the issue's
-    5 % against the exact solution needs a treatment of contacts (pressure-entropy SPH or
-    artificial conduction) that the core SPH does not have, not the CR coupling (the CR
+    -9.6 %, P2 -15 %; pure gas: +7.4, +12.7, -6.1, -9.0, -13.3 %) are standard SPH's in
+    this tube, whose total pressure is not continuous across the contact (1.9 in front
+    against 1.4 behind it in the pure-gas tube), so that the rarefaction expands too
+    little. They do not shrink from 32^3 to 48^3 (+7.3 % in rho3) and halve with 64
+    neighbours (+4 %); an artificial conduction of u (Price 2008, alpha_u = 1) tried here
+    did not reduce them. So the issue's 5 % against the exact solution waits for a
+    better treatment of this contact in the core SPH, not for the CR coupling (the CR
     sound speed is right to 1 %: test_cosmic_ray_pressure_sets_the_sound_speed)."""
     sim, _ = _cr_tube(tmp_path / "cr", grid=32, t=0.12, ngb=32)
     got, want, three, pth, pcr = _tube_states(sim, TUBE_LEFT)
