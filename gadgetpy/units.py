@@ -16,6 +16,9 @@ HUBBLE_CGS = 1.0e7 / 3.085678e24  # 100 km/s/Mpc in 1/s (h = 1), GADGET's HUBBLE
 HYDROGEN_MASSFRAC = 0.76  # X, GADGET's HYDROGEN_MASSFRAC
 #: mean molecular weight of fully ionised primordial gas
 MU_IONISED = 4.0 / (8.0 - 5.0 * (1.0 - HYDROGEN_MASSFRAC))
+#: free electrons of fully ionised primordial gas per proton mass of gas
+#: (n_e = rho ELECTRONS_PER_MP / m_p)
+ELECTRONS_PER_MP = HYDROGEN_MASSFRAC + 0.5 * (1.0 - HYDROGEN_MASSFRAC)
 
 
 @dataclass(frozen=True)
@@ -43,6 +46,26 @@ class Units:
     @property
     def density_cgs(self) -> float:
         return self.mass_g / self.length_cm**3
+
+    # One internal unit of a physical quantity in cgs with GADGET's h included (lengths,
+    # masses and times carry h^-1: kpc/h, 1e10 Msun/h, (kpc/h)/(km/s)), as the rates of
+    # cooling, star formation, conduction and cosmic rays need it, also in runs that
+    # are not comoving (GADGET-4's convention).
+    @property
+    def physical_density_cgs(self) -> float:
+        """g/cm^3 of one internal (physical) density unit: density_cgs h^2."""
+        h = self.hubble_param
+        return self.density_cgs * h * h
+
+    @property
+    def physical_time_s(self) -> float:
+        """Seconds of one internal time unit: time_s / h."""
+        return self.time_s / self.hubble_param
+
+    @property
+    def physical_length_cm(self) -> float:
+        """Centimetres of one internal (physical) length unit: length_cm / h."""
+        return self.length_cm / self.hubble_param
 
     @property
     def G(self) -> float:

@@ -79,11 +79,11 @@ class Conduction(Effect):
                                  "ConductionCoefficient > 0")
         self.gamma = params.AdiabaticIndex
         h = units.hubble_param
-        self.rho_cgs = units.density_cgs * h * h
+        self.rho_cgs = units.physical_density_cgs
         self.u_cgs = units.velocity_cm_s ** 2
-        self.length_cgs = units.length_cm / h
+        self.length_cgs = units.physical_length_cm
         # g / (cm s) -> internal mass / (length time)
-        self.k_cgs = units.mass_g / h / (units.length_cm / h * units.time_s / h)
+        self.k_cgs = units.mass_g / h / (units.physical_length_cm * units.physical_time_s)
         self.net_energy = 0.0  # this rank's sum of the heats (zero to round-off)
         self.exchanged = 0.0  # this rank's sum of |heat| / 2: the energy conducted
 

@@ -23,12 +23,10 @@ import math
 import numpy as np
 from astropy import constants as _c
 
-from ...units import BOLTZMANN_CGS, HYDROGEN_MASSFRAC, MU_IONISED, PROTONMASS_CGS
+from ...units import BOLTZMANN_CGS, ELECTRONS_PER_MP, MU_IONISED, PROTONMASS_CGS
 
 ELECTRON_MASS_CGS = _c.m_e.cgs.value
 ELECTRON_CHARGE_CGS = _c.e.esu.value
-#: free electrons per unit gas mass, in units of 1/m_p (n_e = rho ELECTRONS_PER_MP / m_p)
-ELECTRONS_PER_MP = HYDROGEN_MASSFRAC + 0.5 * (1.0 - HYDROGEN_MASSFRAC)
 #: the saturation constant of JSD04 eq. 9
 SATURATION = 4.2
 #: kappa_sp T^(-5/2) ln Lambda: 1.31 3^(3/2) / (4 sqrt(pi)) k^(7/2) / (m_e^(1/2) e^4)

@@ -65,10 +65,9 @@ class Cooling(Effect):
     def __init__(self, params, units, comm):
         super().__init__(params, units, comm)
         self.comoving = bool(params.ComovingIntegrationOn)
-        h = units.hubble_param
-        self.rho_cgs = units.density_cgs * h * h
+        self.rho_cgs = units.physical_density_cgs
         self.u_cgs = units.velocity_cm_s ** 2
-        self.t_cgs = units.time_s / h
+        self.t_cgs = units.physical_time_s
         background = params.UVBackground
         if not self.comoving and params.UVBackgroundRedshift is None:
             background = "none"

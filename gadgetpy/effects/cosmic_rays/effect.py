@@ -46,7 +46,8 @@ import numpy as np
 from ...config.param import Param
 from ...errors import ParameterError
 from ...io.fields import SnapshotField
-from ...units import BOLTZMANN_CGS, HYDROGEN_MASSFRAC, MU_IONISED, PROTONMASS_CGS
+from ...units import (BOLTZMANN_CGS, ELECTRONS_PER_MP, HYDROGEN_MASSFRAC, MU_IONISED,
+                      PROTONMASS_CGS)
 from ..base import Effect, ParticleField
 from .losses import MP_C2, Losses
 from .spectrum import Spectrum
@@ -139,10 +140,9 @@ class CosmicRays(Effect):
         self.x_inj = params.CRShockInjectionMomentum
         self.zeta_max = params.CRShockMaxEfficiency
         self.gamma = params.AdiabaticIndex
-        h = units.hubble_param
-        self.rho_cgs = units.density_cgs * h * h
+        self.rho_cgs = units.physical_density_cgs
         self.u_cgs = units.velocity_cm_s**2
-        self.t_cgs = units.time_s / h
+        self.t_cgs = units.physical_time_s
         # the energy density (internal units) of C = 1 cm^-3 times a spectral integral
         # in units of m_p c^2
         self.energy_unit = MP_C2 / (self.rho_cgs * self.u_cgs)
@@ -253,7 +253,7 @@ class CosmicRays(Effect):
         if p.has("electron_abundance"):  # from the cooling effect's ionisation state
             n_e = np.maximum(p.electron_abundance[gas], 0.0) * HYDROGEN_MASSFRAC * n_nucleon
         else:  # fully ionised
-            n_e = (HYDROGEN_MASSFRAC + 0.5 * (1.0 - HYDROGEN_MASSFRAC)) * n_nucleon
+            n_e = ELECTRONS_PER_MP * n_nucleon
         ce, cn = self.losses.coulomb_rates(q, np.maximum(n_e, 1e-300))
         ce = np.where(n_e > 0, ce, 0.0)
         cn = np.where(n_e > 0, cn, 0.0)

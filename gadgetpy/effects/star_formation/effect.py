@@ -82,10 +82,9 @@ class StarFormation(Effect):
         super().__init__(params, units, comm)
         self.generations = params.Generations
         self.output_dir = params.OutputDir
-        h = units.hubble_param
-        self.rho_cgs = units.density_cgs * h * h
+        self.rho_cgs = units.physical_density_cgs
         self.u_cgs = units.velocity_cm_s ** 2
-        self.t_cgs = units.time_s / h
+        self.t_cgs = units.physical_time_s
         self.msun_per_yr = (units.mass_g / SOLAR_MASS) / (units.time_s / SEC_PER_YEAR)
         self.model = None  # made at the first step, over the cooling effect's model
         self.thermal = 0.0  # this rank's thermal energy the model and the stars took

@@ -134,8 +134,8 @@ class MultiphaseModel:
         self.hydrogen_massfrac = X = float(cooling_model.hydrogen_massfrac)
         h = units.hubble_param
         self.hubble_param = h
-        self.rho_unit = units.density_cgs * h * h       # internal density -> g/cm^3
-        self.time_unit = units.time_s / h               # internal time -> s
+        self.rho_unit = units.physical_density_cgs      # internal density -> g/cm^3
+        self.time_unit = units.physical_time_s          # internal time -> s
         self.u_unit = units.velocity_cm_s ** 2          # internal u -> erg/g
         self.G = units.G * units.length_cm ** 3 / (units.mass_g * units.time_s ** 2)
 
