@@ -56,12 +56,10 @@ def mach_command(args) -> int:
 
 
 def _plot(path, results) -> None:
-    import matplotlib
+    from .maps import new_figure, save_png
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    fig = new_figure((6.5, 4.5))
+    ax = fig.add_subplot(1, 1, 1)
     for d in results:
         norm = d.total_dissipation if d.total_dissipation > 0 else 1.0
         ax.step(d.centres, d.dissipation / norm, where="mid", label=_label(d))
@@ -71,6 +69,4 @@ def _plot(path, results) -> None:
     ax.set_title("shock strengths weighted by their energy dissipation")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    with replaced_file(path) as tmp:
-        fig.savefig(tmp, dpi=120, format="png")
-    plt.close(fig)
+    save_png(fig, path)
