@@ -30,3 +30,23 @@ def assert_same_snapshots(dir_a, dir_b):
         assert a.keys() == b.keys(), s
         for k in a:
             assert a[k].dtype == b[k].dtype and a[k].tobytes() == b[k].tobytes(), (s, k)
+
+
+def restarted(params, steps, fields=None):
+    """The continuation of a run of ``params`` (from its initial conditions, or from the
+    arrays ``fields``) stopped after ``steps`` steps (a number, or a function of the run
+    that says whether to take another) with its restart set written: the
+    :class:`~gadgetpy.simulation.Simulation` that ``--restart`` makes, not yet run."""
+    from gadgetpy.ics.load import initial_state, state_from_fields
+    from gadgetpy.simulation import Simulation
+
+    parts, u, header = (initial_state(params) if fields is None
+                        else state_from_fields(params, fields))
+    first = Simulation(params, parts, initial_u=u, header=header, quiet=True)
+    first.initialise()
+    more = steps if callable(steps) else (lambda sim: sim.step_count < steps)
+    while more(first):
+        first.step()
+    first.write_restart()
+    first.logs.close()
+    return Simulation.from_restart(params, quiet=True)

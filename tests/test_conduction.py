@@ -169,18 +169,10 @@ def test_energy_is_exchanged_to_round_off_with_individual_timesteps(tmp_path):
 
 
 def test_restart_with_conduction_is_bitwise(tmp_path):
-    from snapshot_compare import assert_same_snapshots
+    from snapshot_compare import assert_same_snapshots, restarted
 
     out = tmp_path / "straight"
     simulate(dict(CLUSTER_SLAB, OutputDir=str(out)))
-    scene = dict(CLUSTER_SLAB, OutputDir=str(tmp_path / "restarted"))
-    first = _started(scene)
-    for _ in range(7):
-        first.step()
-    first.write_restart()
-    first.logs.close()
-    params = resolve(scene)
-    again = Simulation.from_restart(params, quiet=True)
-    again.run()
+    restarted(resolve(dict(CLUSTER_SLAB, OutputDir=str(tmp_path / "restarted"))), 7).run()
     assert_same_snapshots(out, tmp_path / "restarted")
     assert (tmp_path / "restarted" / "energy.txt").read_text() == (out / "energy.txt").read_text()

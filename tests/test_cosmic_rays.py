@@ -334,23 +334,12 @@ def test_supernovae_inject_the_stated_fraction(tmp_path):
 
 def test_restart_with_cosmic_rays_is_bitwise(tmp_path):
     from gadgetpy.config import resolve
-    from gadgetpy.simulation import Simulation
-    from snapshot_compare import assert_same_snapshots
+    from snapshot_compare import assert_same_snapshots, restarted
 
     _, scene = _cr_tube(tmp_path / "straight", grid=12, t=0.04)
     params = resolve(dict(scene, OutputDir=str(tmp_path / "restarted"),
                           InitCondFile="(arrays)"))
-    from gadgetpy.ics.load import state_from_fields
-
-    _, fields = _tube_fields(scene, 12)
-    parts, u, header = state_from_fields(params, fields)
-    first = Simulation(params, parts, initial_u=u, header=header, quiet=True)
-    first.initialise()
-    for _ in range(5):
-        first.step()
-    first.write_restart()
-    first.logs.close()
-    Simulation.from_restart(params, quiet=True).run()
+    restarted(params, 5, fields=_tube_fields(scene, 12)[1]).run()
     assert_same_snapshots(tmp_path / "straight", tmp_path / "restarted")
 
 

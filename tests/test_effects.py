@@ -18,7 +18,6 @@ from gadgetpy.effects import registry
 from gadgetpy.effects.registry import EffectEntry
 from gadgetpy.io.logs import read_energy
 from gadgetpy.run import simulate
-from gadgetpy.simulation import Simulation
 from snapshot_compare import assert_same_snapshots
 
 HERE = Path(__file__).resolve().parent
@@ -117,17 +116,9 @@ def test_gas_that_changes_type_keeps_mass_momentum_ids_and_restarts_bitwise(tmp_
         assert "BirthStep" not in f["PartType0"] and "ParentID" not in f["PartType5"]
 
     # stop after the changes, restart from the restart set: the same snapshots
-    params = resolve(dict(scene, OutputDir=str(tmp_path / "restarted")))
-    from gadgetpy.ics.load import initial_state
+    from snapshot_compare import restarted
 
-    parts, u, header = initial_state(params)
-    first = Simulation(params, parts, initial_u=u, header=header, quiet=True)
-    first.initialise()
-    for _ in range(7):
-        first.step()
-    first.write_restart()
-    first.logs.close()
-    again = Simulation.from_restart(params, quiet=True)
+    again = restarted(resolve(dict(scene, OutputDir=str(tmp_path / "restarted"))), 7)
     assert again.effects[0].changes == 2
     again.run()
     assert_same_snapshots(tmp_path / "ref", tmp_path / "restarted")

@@ -120,22 +120,11 @@ def test_shock_finder_needs_the_entropy_formulation(tmp_path):
 
 
 def test_restart_with_the_shock_finder_is_bitwise(tmp_path):
-    from gadgetpy.ics.load import initial_state
-    from gadgetpy.simulation import Simulation
-    from snapshot_compare import assert_same_snapshots
+    from snapshot_compare import assert_same_snapshots, restarted
 
     scene, _ = shock_scene(3.0, 12, tmp_path / "straight")
     simulate(scene)
-    again_scene = dict(scene, OutputDir=str(tmp_path / "restarted"))
-    params = resolve(again_scene)
-    parts, u, header = initial_state(params)
-    first = Simulation(params, parts, initial_u=u, header=header, quiet=True)
-    first.initialise()
-    for _ in range(20):
-        first.step()
-    first.write_restart()
-    first.logs.close()
-    Simulation.from_restart(params, quiet=True).run()
+    restarted(resolve(dict(scene, OutputDir=str(tmp_path / "restarted"))), 20).run()
     assert_same_snapshots(tmp_path / "straight", tmp_path / "restarted")
 
 

@@ -168,23 +168,13 @@ def test_metals_follow_the_yield(windy):
 
 def test_restart_with_star_formation_and_winds_is_bitwise(windy, tmp_path):
     from gadgetpy.config import resolve
-    from gadgetpy.ics.load import initial_state
-    from gadgetpy.simulation import Simulation
-    from snapshot_compare import assert_same_snapshots
+    from snapshot_compare import assert_same_snapshots, restarted
 
     sim, out = windy
     scene = dict(BOX, OutputDir=str(tmp_path / "restarted"), GridSize=8,
                  Physics=["hydro", "cooling", "star_formation", "winds", "metals"])
-    params = resolve(scene)
-    parts, u, header = initial_state(params)
-    first = Simulation(params, parts, initial_u=u, header=header, quiet=True)
-    first.initialise()
-    while first.p.count_by_type()[4] == 0 or first.step_count < sim.step_count // 2:
-        first.step()
-    first.write_restart()
-    first.logs.close()
-    again = Simulation.from_restart(params, quiet=True)
-    again.run()
+    restarted(resolve(scene), lambda first: (first.p.count_by_type()[4] == 0
+                                             or first.step_count < sim.step_count // 2)).run()
     assert_same_snapshots(out, tmp_path / "restarted")
     for name in ("energy.txt", "sfr.txt"):
         assert (tmp_path / "restarted" / name).read_text() == (out / name).read_text(), name
